@@ -1,0 +1,122 @@
+"""`gamma-jax`: a thin command-line shell over the library. Every subcommand is a few calls into gamma_jax."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _load_object(folder: str, scale: float | None, target_diagonal: float | None):
+    from gamma_jax.objects.partnet import load_partnet
+
+    return load_partnet(folder, scale=scale, target_diagonal=target_diagonal)
+
+
+def cmd_objects_generate(args: argparse.Namespace) -> int:
+    from gamma_jax.objects.procedural import generate_folders
+
+    folders = generate_folders(args.category, args.count, args.seed, args.out)
+    print(json.dumps({"category": args.category, "seed": args.seed, "folders": [str(f) for f in folders]}, indent=2))
+    return 0
+
+
+def cmd_objects_convert(args: argparse.Namespace) -> int:
+    from gamma_jax.objects.mjcf import convert
+
+    obj = _load_object(args.object_dir, args.scale, args.target_diagonal)
+    result = convert(obj, args.out, cache_dir=args.cache_dir)
+    print(json.dumps(result.summary(), indent=2))
+    return 0
+
+
+def cmd_objects_show(args: argparse.Namespace) -> int:
+    from gamma_jax.objects.mjcf import load_converted
+    from gamma_jax.objects.plot import plot_model
+
+    model = load_converted(args.model_xml)
+    path = plot_model(model, args.out, open_fraction=args.open, title=Path(args.model_xml).stem)
+    print(path)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Generate a procedural object, write it as a PartNet-Mobility folder, read it back, convert, draw it."""
+    from gamma_jax.objects.mjcf import convert
+    from gamma_jax.objects.partnet import load_partnet
+    from gamma_jax.objects.plot import plot_model
+    from gamma_jax.objects.procedural import generate_folders
+
+    out = Path(args.out)
+    (folder,) = generate_folders(args.category, 1, args.seed, out / "objects")
+    obj = load_partnet(folder)
+    result = convert(obj, out / "mjcf" / folder.name, cache_dir=args.cache_dir)
+    summary = result.summary()
+    movable = tuple(part["joint"] for part in summary["movable_parts"])
+    png = plot_model(
+        result.load_model(),
+        out / f"{folder.name}.png",
+        open_fraction=0.6,
+        movable_joints=movable,
+        title=f"{obj.category} (seed {args.seed}): {len(movable)} movable parts",
+    )
+    summary["picture"] = str(png)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from gamma_jax.objects.types import ALL_CATEGORIES
+
+    parser = argparse.ArgumentParser(prog="gamma-jax", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    objects = sub.add_parser("objects", help="generate, convert and draw articulated objects")
+    objects_sub = objects.add_subparsers(dest="objects_command", required=True)
+
+    gen = objects_sub.add_parser("generate", help="write procedural objects as PartNet-Mobility folders")
+    gen.add_argument("--category", required=True, choices=ALL_CATEGORIES)
+    gen.add_argument("--count", type=int, default=1)
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--out", required=True)
+    gen.set_defaults(func=cmd_objects_generate)
+
+    conv = objects_sub.add_parser("convert", help="PartNet-Mobility folder -> MJCF with convex hulls; prints JSON")
+    conv.add_argument("object_dir")
+    conv.add_argument("--out", required=True)
+    conv.add_argument("--cache-dir", default=None, help="CoACD cache (default $GAMMA_JAX_CACHE/coacd)")
+    scale = conv.add_mutually_exclusive_group()
+    scale.add_argument("--scale", type=float, default=None, help="multiply the native size by this factor")
+    scale.add_argument("--target-diagonal", type=float, default=None, help="rescale to this bbox diagonal")
+    conv.set_defaults(func=cmd_objects_convert)
+
+    show = objects_sub.add_parser("show", help="draw a converted MJCF model to PNG with its joint axes")
+    show.add_argument("model_xml")
+    show.add_argument("--out", required=True)
+    show.add_argument("--open", type=float, default=0.5, help="fraction of each joint range to open")
+    show.set_defaults(func=cmd_objects_show)
+
+    demo = sub.add_parser("demo", help="end-to-end demo on an embedded default object")
+    demo.add_argument("--category", default="cabinet", choices=ALL_CATEGORIES)
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", default="out/demo")
+    demo.add_argument("--cache-dir", default=None)
+    demo.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "count", 1) is not None and getattr(args, "count", 1) < 1:
+        parser.error("--count must be >= 1")
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError) as err:  # format errors name the file and element
+        print(f"gamma-jax: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
