@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Literal
 
 import numpy as np
@@ -22,11 +23,7 @@ PieceKind = Literal["box", "mesh", "sphere", "cylinder"]
 MOVABLE_PART_LABELS = ("door", "drawer", "lid")
 
 # meta.json `model_cat` -> our category names.
-CATEGORY_ALIASES = {
-    "storagefurniture": "cabinet",
-    "washingmachine": "washing_machine",
-    "washing_machine": "washing_machine",
-}
+CATEGORY_ALIASES = {"storage_furniture": "cabinet", "storagefurniture": "cabinet", "washingmachine": "washing_machine"}
 TRAINING_CATEGORIES = ("cabinet", "door", "microwave", "refrigerator")
 UNSEEN_CATEGORIES = ("safe", "washing_machine", "table")
 ALL_CATEGORIES = TRAINING_CATEGORIES + UNSEEN_CATEGORIES
@@ -34,8 +31,9 @@ ALL_CATEGORIES = TRAINING_CATEGORIES + UNSEEN_CATEGORIES
 
 def canonical_category(model_cat: str) -> str:
     """Map a PartNet-Mobility `model_cat` (e.g. StorageFurniture) to our category name (e.g. cabinet)."""
-    key = model_cat.strip().lower().replace(" ", "_")
-    return CATEGORY_ALIASES.get(key.replace("_", ""), CATEGORY_ALIASES.get(key, key))
+    snake = re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", model_cat.strip()).lower()
+    key = re.sub(r"[\s\-]+", "_", snake)
+    return CATEGORY_ALIASES.get(key, key)
 
 
 def movable_label_family(label: str) -> str | None:
