@@ -55,7 +55,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     summary = result.summary()
     movable = tuple(part["joint"] for part in summary["movable_parts"])
     png = plot_model(
-        result.load_model(),
+        result.model,
         out / f"{folder.name}.png",
         open_fraction=0.6,
         movable_joints=movable,

@@ -381,7 +381,11 @@ def test_obj_fast_path_matches_the_line_by_line_parser():
 @pytest.mark.parametrize("text,message", [
     (b"v 1 2\nf 1 1 1\n", "line 1: vertex needs 3 coordinates"),
     (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "line 4: face corner 'x'"),
-    (b"v 0 0 0\nf 1 2 3\n", "face index 3 exceeds the 1 vertices"),
+    (b"v 0 0 0\nf 1 2 3\n", "line 2: face index 3 exceeds the 1 vertices"),
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf\t1 2 9\n", "line 5: face index 9 exceeds the 3 vertices"),
+    (b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "line 2: vertex coordinate is not finite"),
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 inf\nf 1 2 3\n", "line 3: vertex coordinate is not finite"),
+    (b"v 0 0 0\nv 1 0 0\nf 1 2 -3\n", "line 3: relative face index -3 before the first vertex"),
     (b"v 0 0 0\nf 0 1 1\n", "face index 0"),
     (b"hello world\nthis is text\n", "not an OBJ file"),
     (bytes(range(256)), "binary data"),

@@ -67,9 +67,19 @@ def test_the_fixture_itself_loads_cleanly(folder):
 
 
 def test_missing_mesh(folder):
+    """A missing mesh beside other geometry is skipped (test_partnet_messy); a door left without any is an error."""
     mesh = _mesh_of(folder, "door")
     mesh.unlink()
-    _error(folder, str(mesh), "link 'door'", "not found")
+    _error(folder, str(mesh), "link 'door'", "not found", "(labelled 'door', a part GAMMA evaluates) has no other")
+
+
+def test_door_without_any_geometry(folder):
+    tree = _urdf(folder)
+    door = tree.getroot().find("link[@name='door']")
+    for element in list(door):
+        door.remove(element)
+    tree.write(folder / "mobility.urdf")
+    _error(folder, "mobility.urdf", "link 'door' (labelled 'door', a part GAMMA evaluates) has no geometry")
 
 
 def test_unreadable_mesh(folder):
@@ -78,10 +88,13 @@ def test_unreadable_mesh(folder):
     _error(folder, str(mesh), "link 'door'", "binary data")
 
 
-def test_mesh_with_a_broken_line(folder):
+@pytest.mark.parametrize("text,message", [("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 three\n", "line 4: face corner"),
+                                          ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n", "line 5: face index 9"),
+                                          ("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "line 2: vertex coordinate")])
+def test_mesh_with_a_broken_line(folder, text, message):
     mesh = _mesh_of(folder, "drawer")
-    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 three\n")
-    _error(folder, str(mesh), "link 'drawer'", "line 4")
+    mesh.write_text(text)
+    _error(folder, str(mesh), "link 'drawer'", message)
 
 
 def test_malformed_xml(folder):
@@ -106,9 +119,19 @@ def test_unknown_or_unsupported_joint_type(folder, kind, message):
     _error(folder, "mobility.urdf", "joint 'drawer_slide'", message)
 
 
-def test_joint_limits_reversed(folder):
+def test_joint_limits_in_the_wrong_order_are_swapped_with_a_note(folder):
     _edit_joint(folder, "drawer_slide", lambda joint: joint.find("limit").set("lower", "0.5"))
-    _error(folder, "mobility.urdf", "joint 'drawer_slide' <limit>", "lower 0.5 exceeds upper")
+    obj, notes = load_partnet_with_notes(folder)
+    assert (obj.joint_of("drawer").lower, obj.joint_of("drawer").upper) == (pytest.approx(0.2), 0.5)
+    assert len(notes) == 2 and "joint 'drawer_slide' <limit>: lower 0.5 exceeds upper 0.2, swapped" in notes[0]
+    assert "excludes the rest pose 0" in notes[1]
+
+
+def test_joint_limit_that_is_not_a_number(folder):
+    _edit_joint(folder, "drawer_slide", lambda joint: joint.find("limit").set("upper", "-z0.008"))  # seen in 3763
+    _error(folder, "mobility.urdf", "joint 'drawer_slide' <limit upper>", "'-z0.008' is not a list of numbers")
+    _edit_joint(folder, "drawer_slide", lambda joint: joint.find("limit").set("upper", "nan"))
+    _error(folder, "mobility.urdf", "joint 'drawer_slide' <limit>", "must be numbers")
 
 
 def test_joint_to_an_undefined_link(folder):
@@ -116,9 +139,27 @@ def test_joint_to_an_undefined_link(folder):
     _error(folder, "mobility.urdf", "joint 'door_hinge'", "link 'ghost' is not defined")
 
 
-def test_two_roots(folder):
+def test_a_link_with_two_parent_joints(folder):
     tree = _urdf(folder)
-    ET.SubElement(tree.getroot(), "link", name="stray")
+    tree.getroot().append(ET.fromstring('<joint name="again" type="fixed"><parent link="body"/><child link="door"/>'
+                                        "</joint>"))
+    tree.write(folder / "mobility.urdf")
+    _error(folder, "mobility.urdf", "joint 'again': link 'door' already has parent joint 'door_hinge'")
+
+
+@pytest.mark.parametrize("parent", ["door", "drawer"])
+def test_a_cycle(folder, parent):
+    _edit_joint(folder, "door_hinge", lambda joint: joint.find("parent").set("link", parent))
+    if parent == "drawer":
+        _edit_joint(folder, "drawer_slide", lambda joint: joint.find("parent").set("link", "door"))
+    _error(folder, "mobility.urdf", "not connected to the root (cycle)", "'door'")
+
+
+def test_two_roots(folder):
+    """A second root with geometry is ambiguous (an empty stray link is dropped, see test_partnet_messy)."""
+    tree = _urdf(folder)
+    stray = ET.SubElement(tree.getroot(), "link", name="stray")
+    stray.append(ET.fromstring('<visual><geometry><box size="1 1 1"/></geometry></visual>'))
     tree.write(folder / "mobility.urdf")
     _error(folder, "mobility.urdf", "one root link", "'stray'")
 
@@ -134,6 +175,15 @@ def test_mesh_path_escaping_the_folder(folder, outside):
             mesh.set("filename", outside)
     tree.write(folder / "mobility.urdf")
     _error(folder, "mobility.urdf", "link 'door'", repr(outside), "outside the object folder")
+
+
+def test_uri_schemes_other_than_file_and_package(folder):
+    tree = _urdf(folder)
+    for mesh in tree.getroot().iter("mesh"):
+        if mesh.get("filename") == _mesh_of(folder, "door").relative_to(folder).as_posix():
+            mesh.set("filename", "http://example.com/door.obj")
+    tree.write(folder / "mobility.urdf")
+    _error(folder, "mobility.urdf", "link 'door'", "'http://example.com/door.obj': URI schemes are not supported")
 
 
 @pytest.mark.parametrize("declaration", ['<!DOCTYPE robot [<!ENTITY big "xxxxxxxx">]>', '<!ENTITY big "x">'])
@@ -167,14 +217,20 @@ def test_missing_folder(tmp_path):
     _error(tmp_path / "nowhere", str(tmp_path / "nowhere"), "not a folder")
 
 
-def test_missing_semantics(folder):
+def test_missing_semantics_and_mobility_json(folder):
+    """Without semantics.txt the labels come from mobility_v2.json (test_partnet_messy); without both, an error."""
     (folder / "semantics.txt").unlink()
-    _error(folder, str(folder / "semantics.txt"), "file not found")
+    (folder / "mobility_v2.json").unlink()
+    _error(folder, str(folder / "semantics.txt"), "file not found", "no mobility_v2.json")
 
 
-def test_short_semantics_line(folder):
-    (folder / "semantics.txt").write_text("body heavy body\ndoor hinge\n")
-    _error(folder, str(folder / "semantics.txt"), "line 2", "expected 'link_name joint_kind label'")
+def test_short_semantics_line_is_ignored_and_the_label_taken_from_mobility_json(folder):
+    (folder / "semantics.txt").write_text("body heavy body\ndoor hinge\ndrawer slider drawer\n")
+    obj, notes = load_partnet_with_notes(folder)
+    assert obj.link("door").label == "door" and len(obj.movable_parts()) == 2
+    assert len(notes) == 2
+    assert "semantics.txt: line 2: expected 'link_name joint_kind label', got 'door hinge', ignored" in notes[0]
+    assert "link 'door' not listed, label 'door' from mobility_v2.json" in notes[1]
 
 
 def test_malformed_meta_json(folder):

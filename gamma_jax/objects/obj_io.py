@@ -2,12 +2,15 @@
 
 Real PartNet-Mobility OBJ files come with `v//vn` faces, no texture coordinates, several `o`/`g` groups,
 `mtllib`/`usemtl` lines whose .mtl files may be missing, polygons with more than three corners and, in other
-exporters' files, negative (relative) indices. The reader keeps only geometry: every group is merged into one mesh,
-polygons are fan-triangulated, materials, normals and texture coordinates are ignored (no .mtl is ever opened), and
-vertices no face references are dropped. trimesh 4.x/5.x was tried and not used: it duplicates vertices per material,
-returns an empty mesh for text that is no OBJ at all, and on binary garbage fails inside its encoding detection
-(ModuleNotFoundError: charset_normalizer here). Common files take a vectorised path; anything unusual is read line
-by line, and errors name the line.
+exporters' files, `v/vt/vn` faces, negative (relative) indices, vertex colours, tabs, indentation, CRLF line ends,
+a byte-order mark and `\` line continuations. The reader keeps only geometry: every group is merged into one mesh,
+polygons are fan-triangulated, materials, normals and texture coordinates are ignored (no .mtl is ever opened),
+degenerate triangles (repeated corners or zero area) and vertices no face references are dropped. Faces may refer
+to vertices defined later in the file. NaN/inf coordinates, index 0 and indices beyond the vertex count are errors
+naming the line. trimesh 4.x/5.x was tried and not used: it duplicates vertices per material, returns an empty mesh
+for text that is no OBJ at all, and on binary garbage fails inside its encoding detection (ModuleNotFoundError:
+charset_normalizer here). Common files take a vectorised path (a 500k-face file in 1-2 s on the 2-core CPU);
+anything unusual is read line by line, and errors name the line. read_mesh also takes .stl / .ply (via trimesh).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +28,9 @@ _KNOWN_STATEMENTS = frozenset(
     "v vt vn vp f l p o g s mg mtllib usemtl maplib usemap cstype deg bmat step curv curv2 surf parm trim hole "
     "scrv sp end con bevel c_interp d_interp lod shadow_obj trace_obj ctech stech call csh".split()
 )
+
+
+_SLIVER = 1e-10  # a triangle with |cross| below this times its squared longest edge has no area
 
 
 class MeshFormatError(ValueError):
@@ -59,38 +66,105 @@ def read_obj(path: str | os.PathLike) -> TriangleMesh:
         raise MeshFormatError(exc.detail, path) from None
 
 
+def read_mesh(path: str | os.PathLike) -> TriangleMesh:
+    """Read a mesh file by its extension, in any case: .obj here, .stl / .ply through trimesh."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".obj":
+        return read_obj(path)
+    if suffix not in (".stl", ".ply"):
+        raise MeshFormatError(f"unsupported mesh format {Path(path).suffix!r} (.obj, .stl, .ply)", path)
+    import trimesh
+
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+        return TriangleMesh(np.asarray(mesh.vertices, np.float64).reshape(-1, 3),
+                            np.asarray(mesh.faces, np.int64).reshape(-1, 3))
+    except Exception as exc:  # trimesh's parsers raise anything on bad bytes
+        raise MeshFormatError(f"cannot parse mesh ({type(exc).__name__}: {exc})", path) from None
+
+
 def parse_obj(data: bytes) -> TriangleMesh:
     """Parse OBJ bytes into a triangle mesh (see the module docstring for what is accepted)."""
     _reject_binary(data)
     text = data.decode("utf-8", errors="replace")
+    text = text[1:] if text.startswith("\ufeff") else text  # byte-order mark
+    if "\t" in text:
+        text = text.replace("\t", " ")
     lines = text.splitlines()
+    if "\\" in text:
+        lines = _join_continued(lines)
+    if text.startswith(" ") or "\n " in text or "\r " in text:
+        lines = [line.lstrip() for line in lines]
     fast = _parse_plain(lines)
     return fast if fast is not None else _parse_line_by_line(lines)
 
 
+def _join_continued(lines: list[str]) -> list[str]:
+    """Join lines ending in a backslash with the next; blank placeholders keep later line numbers right."""
+    joined, carry, pending = [], "", 0
+    for line in lines:
+        stripped = line.rstrip()
+        if stripped.endswith("\\"):
+            carry += stripped[:-1] + " "
+            pending += 1
+            continue
+        joined.append(carry + line)
+        joined.extend([""] * pending)
+        carry, pending = "", 0
+    if pending:
+        joined.append(carry)
+        joined.extend([""] * (pending - 1))
+    return joined
+
+
 def _parse_plain(lines: list[str]) -> TriangleMesh | None:
-    """Vectorised path for the common case ('v x y z' lines, positive face indices); None where it does not apply,
-    and then the line-by-line parser reads the file and reports errors by line."""
-    if any(line[:1] in (" ", "\t") or line[:2] in ("v\t", "f\t") for line in lines):
-        return None  # indented or tab-separated statements: the prefix filter below would miss them
+    """Vectorised path for 'v x y z [...]' and 'f a[/..] b c ...' lines; None where it does not apply (odd
+    vertices, bad tokens, index 0), and then the line-by-line parser reads the file and reports errors by line."""
     vertex_texts = [line[2:] for line in lines if line.startswith("v ")]
     face_texts = [line[2:] for line in lines if line.startswith("f ")]
     if not vertex_texts or not face_texts:
         return None
     try:
-        vertices = np.fromstring(" ".join(vertex_texts), sep=" ", dtype=np.float64)
-        face_text = " ".join(face_texts)
-        if "/" in face_text:
-            face_text = re.sub(r"/\S*", "", face_text)
-        indices = np.fromstring(face_text, sep=" ", dtype=np.int64)
+        with warnings.catch_warnings():  # older numpy warns, newer raises, on a token that is not a number
+            warnings.simplefilter("ignore")
+            vertices = _vertex_array(vertex_texts)
+            face_text = " ".join(face_texts)
+            if "/" in face_text:
+                face_text = re.sub(r"/\S*", "", face_text)
+            indices = np.fromstring(face_text, sep=" ", dtype=np.int64)
     except ValueError:
         return None
-    if len(vertices) != 3 * len(vertex_texts) or not np.all(np.isfinite(vertices)) or np.any(indices <= 0):
+    if vertices is None or not np.all(np.isfinite(vertices)) or np.any(indices == 0):
         return None
     counts = np.array([len(t.split()) for t in face_texts])
     if counts.sum() != len(indices):
         return None
-    return _compact(vertices.reshape(-1, 3), _fan(indices - 1, counts))
+    if np.any(indices < 0):  # relative indices count back from the vertices defined so far
+        vertex_rows = np.array([i for i, line in enumerate(lines) if line.startswith("v ")])
+        face_rows = np.array([i for i, line in enumerate(lines) if line.startswith("f ")])
+        before = np.repeat(np.searchsorted(vertex_rows, face_rows), counts)
+        indices = np.where(indices < 0, before + indices + 1, indices)
+        if np.any(indices <= 0):
+            return None
+    indices = indices - 1
+    if len(indices) and indices.max() >= len(vertices):
+        polygon = int(np.searchsorted(np.cumsum(counts), int(np.argmax(indices >= len(vertices))), side="right"))
+        line_no = [i for i, line in enumerate(lines) if line.startswith("f ")][polygon] + 1
+        raise MeshFormatError(f"line {line_no}: face index {int(indices.max()) + 1} exceeds the {len(vertices)} "
+                              "vertices")
+    return _compact(vertices, _fan(indices, counts))
+
+
+def _vertex_array(vertex_texts: list[str]) -> np.ndarray | None:
+    """(V, 3) positions from 'x y z [w | r g b]' texts; None when a line has fewer than 3 numbers."""
+    values = np.fromstring(" ".join(vertex_texts), sep=" ", dtype=np.float64)
+    if len(values) == 3 * len(vertex_texts):
+        return values.reshape(-1, 3)
+    counts = np.array([len(t.split()) for t in vertex_texts])
+    if counts.sum() != len(values) or counts.min() < 3:
+        return None
+    starts = np.cumsum(counts) - counts
+    return values[starts[:, None] + np.arange(3)]
 
 
 def _fan(indices: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -106,7 +180,8 @@ def _fan(indices: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 def _parse_line_by_line(lines: list[str]) -> TriangleMesh:
     vertices: list[tuple[float, float, float]] = []
-    corners: list[int] = []  # flattened fan-triangulated corner indices, 1-based absolute or already resolved
+    corners: list[int] = []  # flattened fan-triangulated corner indices, 0-based
+    highest = (-1, 0)  # (largest corner index, its line): forward references are checked at the end
     known = unknown = 0
     for line_no, raw in enumerate(lines, start=1):
         parts = raw.split("#", 1)[0].split()  # also drops trailing comments
@@ -117,6 +192,8 @@ def _parse_line_by_line(lines: list[str]) -> TriangleMesh:
             vertices.append(_parse_vertex(parts, line_no))
         elif head == "f":
             polygon = [_parse_corner(token, len(vertices), line_no) for token in parts[1:]]
+            if polygon and max(polygon) > highest[0]:
+                highest = (max(polygon), line_no)
             for k in range(1, len(polygon) - 1):  # fan; polygons with < 3 corners add nothing
                 corners.extend((polygon[0], polygon[k], polygon[k + 1]))
         if head in _KNOWN_STATEMENTS:
@@ -125,6 +202,8 @@ def _parse_line_by_line(lines: list[str]) -> TriangleMesh:
             unknown += 1
     if known == 0 and unknown > 0:
         raise MeshFormatError("not an OBJ file: no vertex, face or group statement found")
+    if highest[0] >= len(vertices):
+        raise MeshFormatError(f"line {highest[1]}: face index {highest[0] + 1} exceeds the {len(vertices)} vertices")
     return _compact(np.asarray(vertices, dtype=np.float64).reshape(-1, 3), corners)
 
 
@@ -166,12 +245,17 @@ def _parse_corner(token: str, vertex_count: int, line_no: int) -> int:
 
 
 def _compact(vertices: np.ndarray, corners) -> TriangleMesh:
-    """Drop triangles with repeated corners and vertices no face uses; check indices are in range."""
+    """Drop degenerate triangles (repeated corners, or zero area: collinear or coincident corners) and the
+    vertices no face uses. Zero area means twice the area is below 1e-10 of the squared longest edge."""
     faces = np.asarray(corners, dtype=np.int64).reshape(-1, 3)
-    if len(faces) and faces.max() >= len(vertices):
-        raise MeshFormatError(f"face index {int(faces.max()) + 1} exceeds the {len(vertices)} vertices")
     proper = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     faces = faces[proper]
+    if len(faces):
+        corner = vertices[faces]
+        edges = corner[:, [1, 2, 0]] - corner
+        cross = np.cross(edges[:, 0], -edges[:, 2])
+        longest = np.einsum("fki,fki->fk", edges, edges).max(axis=1)
+        faces = faces[np.einsum("fi,fi->f", cross, cross) > (_SLIVER * longest) ** 2]
     if len(faces) == 0:
         return TriangleMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     used, remapped = np.unique(faces, return_inverse=True)

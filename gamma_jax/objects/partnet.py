@@ -4,20 +4,29 @@ ArticulatedObject in the world convention: Z up, front facing -X, centred on x =
 Rules, in the order they are applied:
 - Frames: every URDF link's world pose is found by walking the tree from the root (child = parent @ joint origin,
   all joints at 0), so the root fixed joint's rpy (1.5708 0 -1.5708 in PartNet files: Y-up -> Z-up, front -> -X)
-  is honoured, not assumed.
-- Geometry: a link's <collision> pieces are its geometry (its <visual> pieces if it has none); identical pieces
-  (same file or primitive, same scale, same origin) are kept once. Mesh files must lie inside the folder. An empty
-  mesh is skipped with a note when the link has other geometry, otherwise it is an error.
+  is honoured, not assumed. A stray link (no joint, no geometry) is dropped; any other second root is an error.
+- Geometry: a link's <visual> and <collision> pieces are de-duplicated (same resolved file or primitive, same
+  scale, same origin); when the two lists share pieces (PartNet: they are copies) their union is used, so a piece
+  missing from one list is kept; when they share nothing the visuals are used (what a camera sees). Mesh files
+  must lie inside the folder (see urdf.resolve_mesh_file for the names accepted). A missing mesh file or an empty
+  mesh is skipped with a note, as SAPIEN does (PartNet-Mobility URDFs name OBJ files that never existed).
 - Fixed joints: a link on a fixed joint is merged into its parent (pieces re-expressed in the parent's frame; their
   names are prefixed with the merged link's semantic label, e.g. "handle/handle-3"); the parent keeps its label.
   The URDF root and everything fixed to it become the root link, named and labelled after the root's first fixed
   child when the root itself is empty and unlabelled (PartNet's "base"), so 46236's root is "link_2".
-- Joints: revolute, prismatic, continuous (-> revolute, unlimited); floating/planar are refused. Axes are normalised
-  and given in the world frame at rest, origins are the child frame's world position. No <limit> on a revolute or
-  prismatic joint means unlimited (note). Orientation: the closed state is the limit nearest 0 (value 0 is the
-  meshes' rest pose); when that is the upper limit (e.g. [-1.57, 0]) the axis and range are negated ([0, 1.57]),
-  so opening always increases the value. <dynamics> damping/friction are used when given; <mimic> is ignored.
-- Labels come from semantics.txt ("link_name joint_kind label"); a movable or root link missing there is "body".
+- Links without geometry (after merging): a door/drawer/lid-labelled one is an error; one with nothing movable
+  below it is dropped with its joint; one between two joints is kept without pieces, labelled "helper" when
+  semantics.txt does not list it. PartNet's screw-like parts (semantics "slider"/"slider+", mobility_v2
+  "rotates") are such chains: body -prismatic-> link_k_helper -continuous-> link_k. ArticulatedObject.movable_parts
+  then picks the joint whose child is the labelled part (the rotation); the helper's slide stays in `joints`.
+- Joints: revolute, prismatic, continuous (-> revolute, unlimited); floating/planar are refused; limits, axes and
+  their repairs as in urdf.py. Axes are given in the world frame at rest, origins are the child frame's world
+  position. Orientation: the closed state is the limit nearest 0 (value 0 is the meshes' rest pose); when that is
+  the upper limit (e.g. [-1.57, 0]) the axis and range are negated ([0, 1.57]), so opening always increases the
+  value. <dynamics> damping/friction are used when given; <mimic> is ignored.
+- Labels come from semantics.txt ("link_name joint_kind label"; names with spaces are matched against the URDF's
+  link names); a link it does not list takes its label from mobility_v2.json, else "body"; without semantics.txt
+  every label comes from mobility_v2.json. Link and joint names with whitespace get '_' instead (noted).
 - Scale: native by default; `scale` multiplies, `target_diagonal` sets the bounding-box diagonal. Finally the
   object is put on the floor (ArticulatedObject.on_floor).
 Non-fatal repairs are collected as notes (load_partnet_with_notes); anything unreadable raises ObjectFormatError.
@@ -26,21 +35,25 @@ Non-fatal repairs are collected as notes (load_partnet_with_notes); anything unr
 from __future__ import annotations
 
 import dataclasses
-import heapq
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 
-from gamma_jax.objects.obj_io import MeshFormatError, TriangleMesh, read_obj
-from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, canonical_category
-from gamma_jax.objects.urdf import ObjectFormatError, UrdfGeometry, UrdfJoint, UrdfModel, parse_urdf
+from gamma_jax.objects.obj_io import MeshFormatError, TriangleMesh, read_mesh
+from gamma_jax.objects.types import (ArticulatedObject, Joint, Link, Piece, canonical_category,
+                                     movable_label_family)
+from gamma_jax.objects.urdf import (ObjectFormatError, UrdfGeometry, UrdfJoint, UrdfModel, kinematic_tree,
+                                    parse_urdf, resolve_mesh_file)
 
 __all__ = ["ObjectFormatError", "load_partnet", "load_partnet_with_notes"]
 
-_SEMANTIC_KINDS = {"hinge": ("revolute", "continuous"), "slider": ("prismatic",)}
+_SEMANTIC_KINDS = {"hinge": ("revolute", "continuous"), "slider": ("prismatic",),
+                   "slider+": ("prismatic", "revolute", "continuous")}
+HELPER_LABEL = "helper"
 
 
 def load_partnet(folder: str | os.PathLike, *, scale: float | None = None,
@@ -61,17 +74,15 @@ def load_partnet_with_notes(folder: str | os.PathLike, *, scale: float | None = 
         raise ObjectFormatError(f"{folder}: not a folder")
     model = parse_urdf(folder / "mobility.urdf")
     notes = list(model.notes)
-    semantics = _read_semantics(folder / "semantics.txt", notes)
+    entries = _read_mobility(folder / "mobility_v2.json", notes)
+    labels = _labels(folder, [link.name for link in model.links], entries, notes)
     name, category = _read_meta(folder, notes)
-    root, parent_joint, order = _kinematic_tree(model)
+    root, parent_joint, order = kinematic_tree(model, notes)
     world = _world_poses(root, parent_joint, order)
-    head = _group_heads(model, root, parent_joint, order, semantics)
-    links, joints, raw_axes = _assemble(model, order, head, world, _link_pieces(folder, model, notes), semantics,
-                                        folder, notes)
-    for listed in semantics:
-        if listed not in world:
-            notes.append(f"{folder / 'semantics.txt'}: link {listed!r} is not in mobility.urdf, ignored")
-    _cross_check_mobility(folder / "mobility_v2.json", raw_axes, world, world[links[0].name], notes)
+    local_pieces, problems = _link_pieces(folder, model, order, notes)
+    head = _group_heads(model, root, parent_joint, order, labels)
+    links, joints, raw_axes = _assemble(model, order, head, world, local_pieces, problems, labels, notes)
+    _cross_check_mobility(folder / "mobility_v2.json", entries, raw_axes, world, world[head[root]], notes)
 
     obj = ArticulatedObject(name, category, tuple(links), tuple(joints), source=str(folder))
     if not any(link.pieces for link in obj.links):
@@ -82,56 +93,84 @@ def load_partnet_with_notes(folder: str | os.PathLike, *, scale: float | None = 
         if not obj.diagonal() > 0:
             raise ObjectFormatError(f"{model.path}: all geometry is a single point, cannot rescale")
         obj = obj.transformed(np.eye(4), target_diagonal / obj.diagonal())
-    return obj.on_floor(), tuple(notes)
+    return _public_names(obj, notes).on_floor(), tuple(notes)
 
 
-def _assemble(model: UrdfModel, order: list[str], head: dict[str, str], world: dict[str, np.ndarray],
-              local_pieces: dict[str, list[Piece]], semantics: dict, folder: Path,
-              notes: list[str]) -> tuple[list[Link], list[Joint], dict[str, np.ndarray]]:
-    """Links (one per group head, root first) with their members' pieces, the movable joints, and raw world axes."""
-    root_head = head[order[0]]
-    parent_joint = {j.child: j for j in model.joints}
-    links, joints, raw_axes = [], [], {}
-    for link_name in [root_head] + [n for n in order if head[n] == n != root_head]:
-        label = semantics.get(link_name, ("", ""))[1]
-        if not label:
-            label = "body"
-            notes.append(f"{folder / 'semantics.txt'}: link {link_name!r} not listed, labelled 'body'")
-        pieces = []
-        for member in (n for n in order if head[n] == link_name):
-            relative = np.linalg.inv(world[link_name]) @ world[member]
-            prefix = "" if member == link_name else semantics.get(member, ("", member))[1] + "/"
-            pieces += [dataclasses.replace(p, pose=relative @ p.pose, name=prefix + p.name)
-                       for p in local_pieces[member]]
-        links.append(Link(link_name, world[link_name], tuple(pieces), label))
-        urdf_joint = parent_joint.get(link_name)
-        if urdf_joint is not None and link_name != root_head:
-            joint, raw_axes[link_name] = _world_joint(urdf_joint, head[urdf_joint.parent], world[link_name],
-                                                      f"{model.path}: joint {urdf_joint.name!r}", notes)
-            joints.append(joint)
-        _check_semantic_kind(folder, link_name, urdf_joint, semantics, link_name == root_head, notes)
-    return links, joints, raw_axes
+# --- labels and metadata ----------------------------------------------------------------------------------------
 
 
-def _read_semantics(path: Path, notes: list[str]) -> dict[str, tuple[str, str]]:
+def _read_mobility(path: Path, notes: list[str]) -> list[dict]:
+    """mobility_v2.json entries (a list of dicts), [] when absent or unreadable (noted)."""
+    if not path.exists():
+        return []
+    try:
+        entries = json.loads(path.read_text(encoding="utf-8-sig", errors="replace"))
+    except (OSError, ValueError) as exc:
+        notes.append(f"{path}: not read ({type(exc).__name__}: {exc})")
+        return []
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        notes.append(f"{path}: not a list of link entries, not used")
+        return []
+    return entries
+
+
+def _mobility_labels(entries: list[dict]) -> dict[str, tuple[str, str]]:
+    """{link_name: (joint_kind, label)} from mobility_v2.json (link name 'link_<id>' unless given)."""
+    labels = {}
+    for entry in entries:
+        link = entry.get("link_name") or (f"link_{entry['id']}" if "id" in entry else "")
+        label = str(entry.get("name") or "").strip().replace(" ", "_")
+        if link and label:
+            labels[str(link)] = (str(entry.get("joint") or ""), label)
+    return labels
+
+
+def _labels(folder: Path, link_names: list[str], entries: list[dict], notes: list[str]) -> dict[str, tuple[str, str]]:
+    """{link: (joint_kind, label)}: semantics.txt, completed (or, when it is missing, replaced) by mobility_v2.json."""
+    path = folder / "semantics.txt"
+    fallback = _mobility_labels(entries)
+    if not path.exists():
+        if not fallback:
+            raise ObjectFormatError(f"{path}: file not found (and no mobility_v2.json labels to use instead)")
+        notes.append(f"{path}: file not found, labels taken from mobility_v2.json")
+        return {link: value for link, value in fallback.items() if link in link_names}
+    labels = _read_semantics(path, link_names, notes)
+    for link, (_, label) in labels.items():
+        other = fallback.get(link, ("", label))[1]
+        if movable_label_family(other) != movable_label_family(label):
+            notes.append(f"{path}: link {link!r} is {label!r} but mobility_v2.json calls it {other!r}; "
+                         f"{label!r} kept")
+    for link in link_names:
+        if link not in labels and link in fallback:
+            labels[link] = fallback[link]
+            notes.append(f"{path}: link {link!r} not listed, label {fallback[link][1]!r} from mobility_v2.json")
+    return labels
+
+
+def _read_semantics(path: Path, link_names: list[str], notes: list[str]) -> dict[str, tuple[str, str]]:
     """semantics.txt -> {link_name: (joint_kind, label)}; a label with spaces is joined with '_'."""
     try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except FileNotFoundError:
-        raise ObjectFormatError(f"{path}: file not found") from None
+        text = path.read_text(encoding="utf-8-sig", errors="replace")
     except OSError as exc:
         raise ObjectFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    spaced = sorted((n for n in link_names if re.search(r"\s", n)), key=len, reverse=True)
     entries: dict[str, tuple[str, str]] = {}
     for line_no, line in enumerate(text.splitlines(), start=1):
-        parts = line.split()
-        if not parts or parts[0].startswith("#"):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
             continue
+        name = next((n for n in spaced if re.match(re.escape(n) + r"\s", stripped)), None)
+        parts = [name] + stripped[len(name):].split() if name else stripped.split()
         if len(parts) < 3:
-            raise ObjectFormatError(f"{path}: line {line_no}: expected 'link_name joint_kind label', got {line!r}")
+            notes.append(f"{path}: line {line_no}: expected 'link_name joint_kind label', got {line!r}, ignored")
+            continue
         if parts[0] in entries:
             notes.append(f"{path}: line {line_no}: link {parts[0]!r} listed again, first entry kept")
             continue
         entries[parts[0]] = (parts[1], "_".join(parts[2:]))
+    for listed in entries:
+        if listed not in link_names:
+            notes.append(f"{path}: link {listed!r} is not in mobility.urdf, ignored")
     return entries
 
 
@@ -141,12 +180,12 @@ def _read_meta(folder: Path, notes: list[str]) -> tuple[str, str]:
         notes.append(f"{path}: not found, name from the folder, category 'unknown'")
         return folder.name, "unknown"
     try:
-        meta = json.loads(path.read_text(encoding="utf-8", errors="replace"))
+        meta = json.loads(path.read_text(encoding="utf-8-sig", errors="replace"))
     except json.JSONDecodeError as exc:
         raise ObjectFormatError(f"{path}: malformed JSON at line {exc.lineno}: {exc.msg}") from None
     if not isinstance(meta, dict):
         raise ObjectFormatError(f"{path}: expected a JSON object, got {type(meta).__name__}")
-    name = str(meta.get("anno_id") or folder.name)
+    name = str(meta.get("anno_id") or meta.get("model_id") or folder.name)
     model_cat = meta.get("model_cat")
     if not isinstance(model_cat, str) or not model_cat.strip():
         notes.append(f"{path}: no model_cat, category 'unknown'")
@@ -154,36 +193,7 @@ def _read_meta(folder: Path, notes: list[str]) -> tuple[str, str]:
     return name, canonical_category(model_cat)
 
 
-def _kinematic_tree(model: UrdfModel) -> tuple[str, dict[str, UrdfJoint], list[str]]:
-    """(root link, {child: joint}, links parents-first in document order); refuses dangling names, forests, cycles."""
-    names = [link.name for link in model.links]
-    if not names:
-        raise ObjectFormatError(f"{model.path}: no <link>")
-    parent_joint: dict[str, UrdfJoint] = {}
-    children: dict[str, list[str]] = {n: [] for n in names}
-    for joint in model.joints:
-        for end in (joint.parent, joint.child):
-            if end not in children:
-                raise ObjectFormatError(f"{model.path}: joint {joint.name!r}: link {end!r} is not defined")
-        if joint.child in parent_joint:
-            raise ObjectFormatError(f"{model.path}: joint {joint.name!r}: link {joint.child!r} already has parent "
-                                    f"joint {parent_joint[joint.child].name!r}")
-        parent_joint[joint.child] = joint
-        children[joint.parent].append(joint.child)
-    roots = [n for n in names if n not in parent_joint]
-    if len(roots) != 1:
-        raise ObjectFormatError(f"{model.path}: expected one root link, found {roots or 'none (cycle)'}")
-    position = {name: i for i, name in enumerate(names)}
-    order, frontier = [], [(position[roots[0]], roots[0])]
-    while frontier:  # parents before children, otherwise in document order
-        _, name = heapq.heappop(frontier)
-        order.append(name)
-        for child in children[name]:
-            heapq.heappush(frontier, (position[child], child))
-    if len(order) != len(names):
-        stray = sorted(set(names) - set(order))
-        raise ObjectFormatError(f"{model.path}: links {stray} are not connected to the root (cycle)")
-    return roots[0], parent_joint, order
+# --- frames -------------------------------------------------------------------------------------------------
 
 
 def _world_poses(root: str, parent_joint: dict[str, UrdfJoint], order: list[str]) -> dict[str, np.ndarray]:
@@ -195,7 +205,7 @@ def _world_poses(root: str, parent_joint: dict[str, UrdfJoint], order: list[str]
 
 
 def _group_heads(model: UrdfModel, root: str, parent_joint: dict[str, UrdfJoint], order: list[str],
-                 semantics: dict) -> dict[str, str]:
+                 labels: dict) -> dict[str, str]:
     """Each link -> the link it is merged into (itself unless its parent joint is fixed)."""
     head: dict[str, str] = {}
     for name in order:
@@ -203,10 +213,83 @@ def _group_heads(model: UrdfModel, root: str, parent_joint: dict[str, UrdfJoint]
         head[name] = name if joint is None or joint.type != "fixed" else head[joint.parent]
     root_link = model.link(root)
     root_head = root
-    if not (root_link.visuals or root_link.collisions) and root not in semantics:
+    if not (root_link.visuals or root_link.collisions) and root not in labels:
         fixed = [j.child for j in model.joints if j.parent == root and j.type == "fixed"]
         root_head = fixed[0] if fixed else root
     return {name: (root_head if h == root else h) for name, h in head.items()}
+
+
+# --- assembly -------------------------------------------------------------------------------------------------
+
+
+def _assemble(model: UrdfModel, order: list[str], head: dict[str, str], world: dict[str, np.ndarray],
+              local_pieces: dict[str, list[Piece]], problems: dict[str, list[str]], labels: dict,
+              notes: list[str]) -> tuple[list[Link], list[Joint], dict[str, np.ndarray]]:
+    """Links (one per kept group head, root first) with their members' pieces, the movable joints, raw world axes."""
+    root_head = head[order[0]]
+    parent_joint = {j.child: j for j in model.joints}
+    heads = [root_head] + [n for n in order if head[n] == n != root_head]
+    pieces = {h: [] for h in heads}
+    labels = dict(labels)
+    for member in order:
+        link_name = head[member]
+        relative = np.linalg.inv(world[link_name]) @ world[member]
+        prefix = "" if member == link_name else labels.get(member, ("", member))[1] + "/"
+        pieces[link_name] += [dataclasses.replace(p, pose=relative @ p.pose, name=prefix + p.name)
+                              for p in local_pieces[member]]
+        if member != link_name and movable_label_family(labels.get(member, ("", ""))[1]):
+            inherit = link_name not in labels and link_name != root_head
+            if inherit:
+                labels[link_name] = labels[member]
+            notes.append(f"{model.path}: link {member!r} (labelled {labels[member][1]!r}) is fixed to "
+                         f"{link_name!r} and merged into it" + (", which takes its label" if inherit else ""))
+    kept, label_of = _keep_links(model, heads, head, pieces, problems, labels, parent_joint, notes)
+    links, joints, raw_axes = [], [], {}
+    for link_name in kept:
+        links.append(Link(link_name, world[link_name], tuple(pieces[link_name]), label_of[link_name]))
+        urdf_joint = parent_joint.get(link_name)
+        if urdf_joint is not None and link_name != root_head:
+            joint, raw_axes[link_name] = _world_joint(urdf_joint, head[urdf_joint.parent], world[link_name],
+                                                      f"{model.path}: joint {urdf_joint.name!r}", notes)
+            joints.append(joint)
+        _check_semantic_kind(model, link_name, urdf_joint, labels, link_name == root_head, label_of, notes)
+    return links, joints, raw_axes
+
+
+def _keep_links(model: UrdfModel, heads: list[str], head: dict[str, str], pieces: dict[str, list[Piece]],
+                problems: dict[str, list[str]], labels: dict, parent_joint: dict[str, UrdfJoint],
+                notes: list[str]) -> tuple[list[str], dict[str, str]]:
+    """The group heads to keep (geometry-less leaves dropped, children first) and each one's label."""
+    parent_of = {h: head[parent_joint[h].parent] for h in heads[1:]}
+    dropped: set[str] = set()
+    for name in reversed(heads[1:]):
+        if pieces[name]:
+            continue
+        label = labels.get(name, ("", ""))[1]
+        if movable_label_family(label):
+            reasons = [p for member, h in head.items() if h == name for p in problems.get(member, ())]
+            start = f"{reasons[0]}, and link" if reasons else f"{model.path}: link"
+            raise ObjectFormatError(f"{start} {name!r} (labelled {label!r}, a part GAMMA evaluates) has no "
+                                    f"{'other ' if reasons else ''}geometry")
+        if not any(parent_of.get(c) == name for c in heads if c not in dropped):
+            dropped.add(name)
+            notes.append(f"{model.path}: link {name!r} has no geometry and nothing movable below it: dropped with "
+                         f"its joint {parent_joint[name].name!r}")
+    kept = [h for h in heads if h not in dropped]
+    label_of = {}
+    for name in kept:
+        label = labels.get(name, ("", ""))[1]
+        if not label and not pieces[name] and name != heads[0]:
+            below = [parent_joint[c].name for c in kept if parent_of.get(c) == name]
+            label = HELPER_LABEL
+            notes.append(f"{model.path}: link {name!r} has no geometry and is not in semantics.txt: a helper link "
+                         f"between joint {parent_joint[name].name!r} ({parent_joint[name].type}) and {below}, "
+                         f"labelled {HELPER_LABEL!r}")
+        elif not label:
+            label = "body"
+            notes.append(f"{Path(model.path).parent / 'semantics.txt'}: link {name!r} not listed, labelled 'body'")
+        label_of[name] = label
+    return kept, label_of
 
 
 def _world_joint(urdf_joint: UrdfJoint, parent: str, child_pose: np.ndarray, where: str,
@@ -220,116 +303,134 @@ def _world_joint(urdf_joint: UrdfJoint, parent: str, child_pose: np.ndarray, whe
         if abs(upper) < abs(lower):
             axis, lower, upper = -axis, -upper, -lower
             notes.append(f"{where}: opens toward negative values, axis and range flipped to [{lower:.6g}, {upper:.6g}]")
-        elif lower < 0 < upper:
+        if lower < 0 < upper:
             notes.append(f"{where}: range [{lower:.6g}, {upper:.6g}] straddles the rest pose 0")
+        elif lower > 0:
+            notes.append(f"{where}: range [{lower:.6g}, {upper:.6g}] excludes the rest pose 0 (the meshes' pose); "
+                         f"the closed state is {lower:.6g}")
     extra = {k: v for k, v in (("damping", urdf_joint.damping), ("friction", urdf_joint.friction)) if v is not None}
     joint = Joint(urdf_joint.name, kind, parent, urdf_joint.child, axis, child_pose[:3, 3].copy(), lower, upper,
                   **extra)
     return joint, raw_axis
 
 
-def _check_semantic_kind(folder: Path, link: str, joint: UrdfJoint | None, semantics: dict, is_root: bool,
-                         notes: list[str]) -> None:
-    kind = semantics.get(link, ("", ""))[0]
+def _check_semantic_kind(model: UrdfModel, link: str, joint: UrdfJoint | None, labels: dict, is_root: bool,
+                         label_of: dict[str, str], notes: list[str]) -> None:
+    """Note a semantics.txt joint kind that disagrees with the URDF (a helper's joint counts for its child)."""
+    kind = labels.get(link, ("", ""))[0]
     expected = _SEMANTIC_KINDS.get(kind)
-    actual = "fixed" if (joint is None or is_root) else joint.type
-    if (expected is not None and actual not in expected) or (expected is None and kind and actual != "fixed"):
-        notes.append(f"{folder / 'semantics.txt'}: link {link!r} marked {kind!r} but its joint is {actual}")
+    actual = {"fixed"} if (joint is None or is_root) else {joint.type}
+    if joint is not None and label_of.get(joint.parent) == HELPER_LABEL:
+        helper_joint = next((j for j in model.joints if j.child == joint.parent), None)
+        actual |= {helper_joint.type} if helper_joint is not None else set()
+    if (expected is not None and not actual & set(expected)) or (expected is None and kind and actual != {"fixed"}):
+        notes.append(f"{Path(model.path).parent / 'semantics.txt'}: link {link!r} marked {kind!r} but its joint is "
+                     f"{'/'.join(sorted(actual))}")
 
 
-def _link_pieces(folder: Path, model: UrdfModel, notes: list[str]) -> dict[str, list[Piece]]:
-    """Each URDF link's pieces in its own frame: collisions (else visuals), de-duplicated, meshes loaded."""
-    cache: dict[Path, TriangleMesh] = {}
-    pieces = {}
-    for link in model.links:
-        where = f"{model.path}: link {link.name!r}"
-        visual_by_key = {g.key(): g for g in link.visuals}
-        geometry = list({g.key(): g for g in (link.collisions or link.visuals)}.values())
-        if link.collisions:
-            unused = set(visual_by_key) - {g.key() for g in geometry}
-            if unused:
-                notes.append(f"{where}: {len(unused)} visual piece(s) without a collision twin not used")
-        loaded, empties = [], []
-        for g in geometry:
-            twin = visual_by_key.get(g.key(), g)
-            g = dataclasses.replace(g, name=g.name or twin.name, rgba=g.rgba or twin.rgba)
-            piece = _piece(folder, g, link.name, cache, where)
-            if piece is None:
-                empties.append(g)
+def _public_names(obj: ArticulatedObject, notes: list[str]) -> ArticulatedObject:
+    """Whitespace in link and joint names becomes '_' (later stages write names into space-separated lists)."""
+    taken = {link.name for link in obj.links} | {joint.name for joint in obj.joints}
+    renamed: dict[str, str] = {}
+    for original in [link.name for link in obj.links] + [joint.name for joint in obj.joints]:
+        if re.search(r"\s", original) and original not in renamed:
+            base = candidate = re.sub(r"\s+", "_", original.strip()) or "link"
+            k = 0
+            while candidate in taken:
+                k += 1
+                candidate = f"{base}_{k}"
+            taken.add(candidate)
+            renamed[original] = candidate
+            notes.append(f"{obj.source}: name {original!r} written as {candidate!r}")
+    if not renamed:
+        return obj
+    name = lambda n: renamed.get(n, n)  # noqa: E731
+    links = tuple(dataclasses.replace(link, name=name(link.name)) for link in obj.links)
+    joints = tuple(dataclasses.replace(j, name=name(j.name), parent=name(j.parent), child=name(j.child))
+                   for j in obj.joints)
+    return dataclasses.replace(obj, links=links, joints=joints)
+
+
+# --- geometry -------------------------------------------------------------------------------------------------
+
+
+def _link_pieces(folder: Path, model: UrdfModel, order: list[str],
+                 notes: list[str]) -> tuple[dict[str, list[Piece]], dict[str, list[str]]]:
+    """Each URDF link's pieces in its own frame (see the module docstring for which), and why pieces were skipped."""
+    files: dict[str, Path | None] = {}
+    meshes: dict[Path, TriangleMesh] = {}
+    pieces, problems = {}, {}
+    for name in order:
+        link = model.link(name)
+        where = f"{model.path}: link {name!r}"
+        visuals, collisions = (_keyed(g, files, folder, where, notes) for g in (link.visuals, link.collisions))
+        pieces[name], problems[name] = [], []
+        for g, path in _choose_geometry(visuals, collisions, where, notes):
+            if g.kind == "mesh" and path is None:
+                problem = f"{folder / g.filename.strip()}: link {name!r}: mesh file not found"
+            elif g.kind == "mesh" and _mesh(path, name, meshes).empty:
+                problem = f"{path}: link {name!r}: mesh has no faces"
             else:
-                loaded.append(piece)
-        for g in empties:
-            path = _mesh_path(folder, g.filename, where)
-            if not loaded:
-                raise ObjectFormatError(f"{path}: link {link.name!r}: mesh has no faces and the link has no other "
-                                        "geometry")
-            notes.append(f"{path}: link {link.name!r}: mesh has no faces, piece skipped")
-        pieces[link.name] = loaded
-    return pieces
+                pieces[name].append(_piece(g, path, meshes))
+                continue
+            problems[name].append(problem)
+            notes.append(f"{problem}, piece skipped")
+    return pieces, problems
 
 
-def _piece(folder: Path, g: UrdfGeometry, link: str, cache: dict[Path, TriangleMesh], where: str) -> Piece | None:
-    """A Piece in the link frame, or None for an empty mesh."""
+def _keyed(geometries: tuple[UrdfGeometry, ...], files: dict[str, Path | None], folder: Path, where: str,
+           notes: list[str]) -> dict[tuple, tuple[UrdfGeometry, Path | None]]:
+    """{identity: (geometry, mesh file or None)}, first of each identity: same resolved file (or primitive), same
+    scale, same origin. `files` caches name resolution, so each repaired name is noted once."""
+    out = {}
+    for g in geometries:
+        if g.kind == "mesh" and g.filename not in files:
+            files[g.filename] = resolve_mesh_file(folder, g.filename, where, notes)
+        path = files.get(g.filename) if g.kind == "mesh" else None
+        identity = str(path) if path is not None else g.filename.strip()
+        out.setdefault((g.kind, identity, g.size, g.mesh_scale, np.round(g.pose, 9).tobytes()), (g, path))
+    return out
+
+
+def _choose_geometry(visuals: dict, collisions: dict, where: str, notes: list[str]) -> list:
+    """Union of visuals and collisions when they share pieces, else the visuals (or whichever list exists)."""
+    if not visuals or not collisions:
+        return list((visuals or collisions).values())
+    if not visuals.keys() & collisions.keys():
+        notes.append(f"{where}: visual and collision pieces differ; the {len(visuals)} visual piece(s) used")
+        return list(visuals.values())
+    for kind, twin, extra in (("visual", "collision", visuals.keys() - collisions.keys()),
+                              ("collision", "visual", collisions.keys() - visuals.keys())):
+        if extra:
+            notes.append(f"{where}: {len(extra)} {kind} piece(s) without a {twin} twin kept")
+    return list(visuals.values()) + [g for key, g in collisions.items() if key not in visuals]
+
+
+def _mesh(path: Path, link: str, meshes: dict[Path, TriangleMesh]) -> TriangleMesh:
+    if path not in meshes:
+        try:
+            meshes[path] = read_mesh(path)
+        except MeshFormatError as exc:
+            raise ObjectFormatError(f"{path}: link {link!r}: {exc.detail}") from None
+    return meshes[path]
+
+
+def _piece(g: UrdfGeometry, path: Path | None, meshes: dict[Path, TriangleMesh]) -> Piece:
+    """A Piece in the link frame (meshes already read into `meshes`)."""
     rgba = g.rgba if g.rgba is not None else Piece.rgba
-    name = g.name or (Path(g.filename).stem if g.filename else g.kind)
+    name = g.name or (Path(g.filename.strip().replace("\\", "/")).stem if g.filename else g.kind)
     if g.kind != "mesh":
         return Piece(g.kind, g.pose, size=g.size, name=name, rgba=rgba)
-    path = _mesh_path(folder, g.filename, where)
-    if path not in cache:
-        cache[path] = _read_mesh(path, link)
-    mesh = cache[path]
-    if mesh.empty:
-        return None
+    mesh = meshes[path]
     vertices = mesh.vertices * np.asarray(g.mesh_scale)
     faces = mesh.faces if np.prod(np.sign(g.mesh_scale)) > 0 else mesh.faces[:, ::-1].copy()  # mirrored: keep winding
-    return Piece("mesh", g.pose, vertices=vertices, faces=faces, name=name, source=g.filename, rgba=rgba)
+    return Piece("mesh", g.pose, vertices=vertices, faces=faces, name=name, source=g.filename.strip(), rgba=rgba)
 
 
-def _mesh_path(folder: Path, filename: str, where: str) -> Path:
-    """The mesh file's resolved path; refuses URIs and anything outside the object folder."""
-    filename = filename.replace("\\", "/")  # Windows-style separators occur in exported URDFs
-    if filename.startswith("file://"):
-        filename = filename[len("file://"):]
-    elif "://" in filename:
-        raise ObjectFormatError(f"{where}: mesh {filename!r}: URI schemes are not supported")
-    full = Path(filename) if Path(filename).is_absolute() else folder / filename
-    resolved = full.resolve()
-    if not resolved.is_relative_to(folder.resolve()):
-        raise ObjectFormatError(f"{where}: mesh {filename!r} lies outside the object folder {folder}")
-    return resolved
-
-
-def _read_mesh(path: Path, link: str) -> TriangleMesh:
-    if not path.is_file():
-        raise ObjectFormatError(f"{path}: link {link!r}: mesh file not found")
-    try:
-        if path.suffix.lower() == ".obj":
-            return read_obj(path)
-        if path.suffix.lower() in (".stl", ".ply"):
-            return _read_with_trimesh(path)
-    except MeshFormatError as exc:
-        raise ObjectFormatError(f"{path}: link {link!r}: {exc.detail}") from None
-    raise ObjectFormatError(f"{path}: link {link!r}: unsupported mesh format {path.suffix!r} (.obj, .stl, .ply)")
-
-
-def _read_with_trimesh(path: Path) -> TriangleMesh:
-    import trimesh
-
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-        return TriangleMesh(np.asarray(mesh.vertices, np.float64).reshape(-1, 3),
-                            np.asarray(mesh.faces, np.int64).reshape(-1, 3))
-    except Exception as exc:  # trimesh's parsers raise anything on bad bytes
-        raise MeshFormatError(f"cannot parse mesh ({type(exc).__name__}: {exc})", path) from None
-
-
-def _cross_check_mobility(path: Path, raw_axes: dict[str, np.ndarray], world: dict[str, np.ndarray],
-                          object_frame: np.ndarray, notes: list[str]) -> None:
+def _cross_check_mobility(path: Path, entries: list[dict], raw_axes: dict[str, np.ndarray],
+                          world: dict[str, np.ndarray], object_frame: np.ndarray, notes: list[str]) -> None:
     """Compare mobility_v2.json's joint axes (object frame) with the URDF's; disagreements become notes."""
-    if not path.exists():
-        return
     try:
-        entries = json.loads(path.read_text(encoding="utf-8", errors="replace"))
         for entry in entries:
             link = str(entry.get("link_name") or f"link_{entry.get('id')}")
             axis_data = (entry.get("jointData") or {}).get("axis")
@@ -338,13 +439,13 @@ def _cross_check_mobility(path: Path, raw_axes: dict[str, np.ndarray], world: di
             direction = object_frame[:3, :3] @ np.asarray(axis_data["direction"], dtype=np.float64)
             direction /= np.linalg.norm(direction)
             cosine = float(direction @ raw_axes[link])
-            if cosine < math.cos(math.radians(1.0)):
+            if not cosine >= math.cos(math.radians(1.0)):
                 notes.append(f"{path}: link {link!r}: axis differs from mobility.urdf (cosine {cosine:.4f})")
             if entry["joint"] == "hinge":
                 point = object_frame[:3, :3] @ np.asarray(axis_data["origin"], dtype=np.float64) + object_frame[:3, 3]
                 offset = point - world[link][:3, 3]
                 distance = float(np.linalg.norm(offset - (offset @ raw_axes[link]) * raw_axes[link]))
-                if distance > 1e-3:
+                if not distance <= 1e-3:
                     notes.append(f"{path}: link {link!r}: hinge origin {distance:.4g} off the mobility.urdf axis")
-    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:
         notes.append(f"{path}: not cross-checked ({type(exc).__name__}: {exc})")

@@ -22,6 +22,8 @@ PieceKind = Literal["box", "mesh", "sphere", "cylinder"]
 # buttons, wheels, trays, shelves) may still move in simulation but counts as static for labels and metrics.
 MOVABLE_PART_LABELS = ("door", "drawer", "lid")
 
+_NOT_A_PART = ("frame", "body", "handle", "knob", "button", "base", "hinge")
+
 # meta.json `model_cat` -> our category names.
 CATEGORY_ALIASES = {"storage_furniture": "cabinet", "storagefurniture": "cabinet", "washingmachine": "washing_machine"}
 TRAINING_CATEGORIES = ("cabinet", "door", "microwave", "refrigerator")
@@ -38,7 +40,9 @@ def canonical_category(model_cat: str) -> str:
 
 def movable_label_family(label: str) -> str | None:
     """'rotation_door' -> 'door', 'drawer' -> 'drawer', 'knob' -> None: the evaluated family of a semantic label."""
-    tokens = label.lower().replace("-", "_").split("_")
+    tokens = label.lower().replace("-", "_").replace(" ", "_").split("_")
+    if any(token in _NOT_A_PART for token in tokens):  # door_frame, drawer_handle, lid_knob: static or sub-parts
+        return None
     for family in MOVABLE_PART_LABELS:
         if family in tokens:
             return family
