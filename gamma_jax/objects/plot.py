@@ -26,17 +26,17 @@ def geom_polygons(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> list
     """World-frame polygons (each (k, 3)) outlining one geom; boxes, spheres/ellipsoids (as boxes) and meshes."""
     rot = data.geom_xmat[geom].reshape(3, 3)
     pos = data.geom_xpos[geom]
-    gtype = model.geom_type[geom]
-    if gtype == mujoco.mjtGeom.mjGEOM_MESH:
+    gtype = int(model.geom_type[geom])
+    if gtype == int(mujoco.mjtGeom.mjGEOM_MESH):
         mesh = model.geom_dataid[geom]
         v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
         f0, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
         verts = model.mesh_vert[v0 : v0 + nv].astype(np.float64) @ rot.T + pos
         faces = model.mesh_face[f0 : f0 + nf]
         return [verts[f] for f in faces]
-    if gtype in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
+    if gtype in (int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)):
         size = model.geom_size[geom].copy()
-        if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
+        if gtype == int(mujoco.mjtGeom.mjGEOM_SPHERE):
             size[:] = size[0]
         corners = _box_corners(size) @ rot.T + pos
         return [corners[f] for f in _BOX_FACES]
@@ -100,7 +100,7 @@ def plot_model(
         if movable_joints is not None and name not in movable_joints:
             continue
         anchor, axis = data.xanchor[j], data.xaxis[j]
-        revolute = model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+        revolute = int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
         colour = "red" if revolute else "blue"
         start = anchor - 0.35 * span * axis if revolute else anchor
         vec = (0.7 if revolute else 0.4) * span * axis

@@ -1,0 +1,181 @@
+"""Scenes, ray-cast rendering and labels: geometry-checked on a small box cabinet with a door and a drawer."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from gamma_jax import kinematics
+from gamma_jax.objects.mjcf import convert
+from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
+from gamma_jax.sim import camera as cam
+from gamma_jax.sim.render import RenderConfig, RenderError, make_mjx_renderer, make_native_renderer, render_clouds
+from gamma_jax.sim.scene import SceneError, build_scene, check_states, sample_states
+
+CONFIG = RenderConfig(intrinsics=cam.Intrinsics(64, 64), num_points=512, chunk=1024, backend="native")
+
+
+def _box(centre, size, name="") -> Piece:
+    return Piece(kind="box", pose=pose_from(None, centre), size=tuple(size), name=name)
+
+
+def box_cabinet() -> ArticulatedObject:
+    """0.6 wide, 0.8 tall, 0.4 deep; door on the upper half hinged at y = -0.3, drawer below; front at x = -0.2."""
+    body = Link("body", np.eye(4), (
+        _box((0.19, 0, 0.4), (0.02, 0.6, 0.8)), _box((0, -0.29, 0.4), (0.4, 0.02, 0.8)),
+        _box((0, 0.29, 0.4), (0.4, 0.02, 0.8)), _box((0, 0, 0.01), (0.4, 0.6, 0.02)),
+        _box((0, 0, 0.79), (0.4, 0.6, 0.02)), _box((0, 0, 0.4), (0.4, 0.56, 0.02)),
+    ), label="body")
+    door = Link("door", np.eye(4), (_box((-0.21, 0.0, 0.6), (0.02, 0.58, 0.38)),
+                                    _box((-0.25, 0.25, 0.6), (0.02, 0.02, 0.15))), label="door")
+    drawer = Link("drawer", np.eye(4), (_box((-0.21, 0, 0.2), (0.02, 0.58, 0.36)),
+                                        _box((0.0, 0, 0.05), (0.38, 0.5, 0.01))), label="drawer")
+    joints = (
+        Joint("door_hinge", "revolute", "body", "door", np.array([0, 0, -1.0]), np.array([-0.21, -0.3, 0.6]),
+              0.0, math.pi / 2),
+        Joint("drawer_slide", "prismatic", "body", "drawer", np.array([-1.0, 0, 0]), np.array([-0.21, 0, 0.2]),
+              0.0, 0.3),
+    )
+    return ArticulatedObject("box_cabinet", "cabinet", (body, door, drawer), joints)
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    result = convert(box_cabinet(), tmp_path_factory.mktemp("mjcf"))
+    return build_scene(result.xml_path)
+
+
+@pytest.fixture(scope="module")
+def clouds(scene):
+    states = sample_states(jax.random.key(0), scene, 3)
+    return render_clouds(scene, jax.random.key(1), states, CONFIG)
+
+
+def _box_surface_distance(model, data, geoms, points):
+    """Distance from each world point to the nearest surface of the given box geoms."""
+    best = np.full(len(points), np.inf)
+    for g in geoms:
+        rot, pos, half = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g], model.geom_size[g]
+        local = (points - pos) @ rot
+        outside = np.linalg.norm(np.maximum(np.abs(local) - half, 0), axis=1)
+        inside_depth = np.maximum(np.min(half - np.abs(local), axis=1), 0)  # 0 unless strictly inside
+        best = np.minimum(best, outside + inside_depth)
+    return best
+
+
+def _world(cloud, b):
+    rot, pos = np.asarray(cloud.camera_rotation[b]), np.asarray(cloud.camera_position[b])
+    return np.asarray(cloud.points[b]) @ rot.T + pos, rot
+
+
+def test_scene_tables(scene):
+    assert scene.part_links == ("door", "drawer")
+    assert list(scene.part_type) == [kinematics.REVOLUTE, kinematics.PRISMATIC]
+    floor = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    assert not scene.object_geom[floor] and scene.geom_part[floor] == 0
+    assert scene.object_geom.sum() == scene.model.ngeom - 1
+    np.testing.assert_allclose(scene.centre, [-0.03, 0, 0.4], atol=1e-6)
+
+
+def test_points_lie_on_their_parts_geoms(scene, clouds):
+    model, data = scene.model, mujoco.MjData(scene.model)
+    for b in range(3):
+        data.qpos[:] = np.asarray(clouds.qpos[b])
+        mujoco.mj_kinematics(model, data)
+        world, _ = _world(clouds, b)
+        instance = np.asarray(clouds.labels.instance[b])
+        for part in (0, 1, 2):
+            mask = instance == part
+            geoms = np.nonzero(scene.object_geom & (scene.geom_part == part))[0]
+            assert mask.sum() > 5, f"sample {b}: part {part} barely visible"
+            assert _box_surface_distance(model, data, geoms, world[mask]).max() < 1e-4
+
+
+def test_projection_lands_on_axis_and_labels_are_consistent(scene, clouds):
+    for b in range(3):
+        p, v = np.asarray(clouds.points[b]), np.asarray(clouds.labels.projection[b])
+        o, d = np.asarray(clouds.labels.offset[b]), np.asarray(clouds.labels.direction[b])
+        instance, cls = np.asarray(clouds.labels.instance[b]), np.asarray(clouds.labels.cls[b])
+        assert np.all((cls == 0) == (instance == 0))
+        assert np.all(v[instance == 0] == 0) and np.all(o[instance == 0] == 0)
+        door = instance == 1
+        axis, origin = np.asarray(clouds.part_axis[b, 0]), np.asarray(clouds.part_origin[b, 0])
+        r = p[door] + v[door] - origin
+        assert np.abs(r - (r @ axis)[:, None] * axis).max() < 1e-5  # p + v on the door's hinge line
+        assert np.abs(v[door] @ axis).max() < 1e-5
+        np.testing.assert_allclose(d[door], np.broadcast_to(axis, d[door].shape), atol=1e-6)
+        # offsets point at the visible centroid of the part
+        np.testing.assert_allclose((p[door] + o[door]).std(axis=0), 0, atol=1e-5)
+        np.testing.assert_allclose(p[door] + o[door], np.broadcast_to(p[door].mean(0), p[door].shape), atol=1e-4)
+        # the world-frame axis is the converter's oriented axis, rotated by the door's parent (the static body)
+        np.testing.assert_allclose(np.asarray(clouds.part_axis_world[b, 0]), [0, 0, -1], atol=1e-6)
+        np.testing.assert_allclose(np.asarray(clouds.part_axis_world[b, 1]), [-1, 0, 0], atol=1e-6)
+
+
+def test_moving_a_joint_moves_exactly_its_points(scene, clouds):
+    """Points of the door, carried by the door's joint motion, stay on the door; nothing else moves."""
+    model, data = scene.model, mujoco.MjData(scene.model)
+    b, delta = 0, -0.3
+    qpos = np.asarray(clouds.qpos[b], dtype=np.float64)
+    qpos[scene.model.jnt_qposadr[scene.part_joints[0]]] = max(qpos[0] + delta, 0.0)
+    world, _ = _world(clouds, b)
+    instance = np.asarray(clouds.labels.instance[b])
+    axis_w, origin_w = np.asarray(clouds.part_axis_world[b, 0]), np.asarray(clouds.part_origin_world[b, 0])
+    angle = qpos[0] - float(clouds.qpos[b, 0])
+    moved = np.asarray(kinematics.revolute_trajectory(jnp.asarray(world[instance == 1]), axis_w, origin_w,
+                                                      jnp.asarray([angle]))[0])
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    door_geoms = np.nonzero(scene.geom_part == 1)[0]
+    others = np.nonzero(scene.object_geom & (scene.geom_part != 1))[0]
+    assert _box_surface_distance(model, data, door_geoms, moved).max() < 1e-4
+    assert _box_surface_distance(model, data, others, world[instance != 1]).max() < 1e-4
+    # and the door points did not stay behind: at the new state they are off the door's surfaces
+    assert np.median(_box_surface_distance(model, data, door_geoms, world[instance == 1])) > 1e-3
+
+
+def test_backends_agree(scene):
+    """MJX and native ray casting see the same image: same geom per pixel (edge pixels aside), same depth."""
+    states = sample_states(jax.random.key(3), scene, 2)
+    native = make_native_renderer(scene, CONFIG)(jax.random.split(jax.random.key(4), 2), states)
+    mjx_cfg = RenderConfig(CONFIG.intrinsics, CONFIG.ranges, CONFIG.num_points, CONFIG.chunk, "mjx")
+    fast = make_mjx_renderer(scene, mjx_cfg)(jax.random.split(jax.random.key(4), 2), states)
+    np.testing.assert_allclose(np.asarray(native.camera_position), np.asarray(fast.camera_position), atol=1e-6)
+    hits_n, hits_m = np.asarray(native.num_hits), np.asarray(fast.num_hits)
+    assert np.all(np.abs(hits_n - hits_m) <= 0.002 * hits_n + 2)
+    for b in range(2):
+        a = np.asarray(native.points[b])
+        c = np.asarray(fast.points[b])
+        # same content: every point of one cloud lies on the other's surface sample set (nearest neighbour)
+        nearest = np.min(np.linalg.norm(a[:, None] - c[None], axis=-1), axis=1)
+        assert np.median(nearest) < 0.02
+        if hits_n[b] == hits_m[b]:
+            np.testing.assert_allclose(a, c, atol=1e-4)
+            assert np.array_equal(np.asarray(native.labels.instance[b]), np.asarray(fast.labels.instance[b]))
+
+
+def test_invisible_object_is_a_clear_error(tmp_path):
+    """Every ray missing the object (here: its geoms moved out of the rendered groups) is an error, not a cloud."""
+    result = convert(box_cabinet(), tmp_path)
+
+    def hide(spec):
+        for geom in spec.geoms:
+            if geom.name != "floor":
+                geom.group = 5
+
+    scene = build_scene(result.xml_path, extras=(hide,))
+    with pytest.raises(RenderError, match="every ray missed"):
+        render_clouds(scene, jax.random.key(0), sample_states(jax.random.key(0), scene, 1), CONFIG)
+
+
+def test_states_outside_limits_are_rejected(scene):
+    bad = np.zeros((1, scene.model.nq))
+    bad[0, 0] = 3.0
+    with pytest.raises(SceneError, match="door_hinge"):
+        check_states(scene, bad)
+    check_states(scene, np.asarray(sample_states(jax.random.key(0), scene, 4)))
