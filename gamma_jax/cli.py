@@ -66,6 +66,56 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    """Render labelled clouds of any object folder into one file with the dataset shards' keys."""
+    import dataclasses
+
+    import numpy as np
+
+    from gamma_jax.data.config import get_config
+    from gamma_jax.data.generate import render_object
+    from gamma_jax.data.plot import plot_cloud
+    from gamma_jax.data.shards import write_shard
+
+    import jax
+
+    config = get_config(args.config)
+    render = config.render if args.backend is None else dataclasses.replace(config.render, backend=args.backend)
+    obj = _load_object(args.object_dir, args.scale, args.target_diagonal)
+    out = Path(args.out)
+    arrays, scene = render_object(obj, out.with_suffix("") / "mjcf", jax.random.key(args.seed), args.states,
+                                  args.views, render, cache_dir=args.cache_dir)
+    meta = {"object": obj.name, "category": obj.category, "split": "none", "source": str(args.object_dir),
+            "seed": np.int64(args.seed), "diagonal": np.float64(2 * scene.radius)}
+    write_shard(out, arrays, meta)
+    report = {"out": str(out), "samples": int(arrays["points"].shape[0]), "parts": list(scene.part_links)}
+    if args.png:
+        report["pictures"] = [str(plot_cloud(arrays, i, out.with_name(f"{out.stem}_{i}.png"),
+                                             title=f"{obj.name} ({obj.category}) sample {i}"))
+                              for i in range(min(args.png, arrays["points"].shape[0]))]
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+def cmd_data_generate(args: argparse.Namespace) -> int:
+    from gamma_jax.data.config import get_config
+    from gamma_jax.data.generate import generate_split
+
+    report = generate_split(get_config(args.config), args.split, args.out, limit=args.limit,
+                            cache_dir=args.cache_dir)
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+def cmd_data_show(args: argparse.Namespace) -> int:
+    from gamma_jax.data.plot import plot_cloud
+    from gamma_jax.data.shards import read_shard
+
+    arrays = read_shard(args.file)
+    print(plot_cloud(arrays, args.sample, args.out, title=f"{arrays['object']} sample {args.sample}"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gamma_jax.objects.types import ALL_CATEGORIES
 
@@ -97,6 +147,37 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--open", type=float, default=0.5, help="fraction of each joint range to open")
     show.set_defaults(func=cmd_objects_show)
 
+    render = sub.add_parser("render", help="labelled clouds of an object folder -> FILE.npz (dataset keys)")
+    render.add_argument("object_dir")
+    render.add_argument("--states", type=int, default=2)
+    render.add_argument("--views", type=int, default=2)
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--out", required=True)
+    render.add_argument("--config", default="cpu", choices=("cpu", "gpu"), help="render preset (size, points)")
+    render.add_argument("--backend", default=None, choices=("mjx", "native"), help="override the preset's")
+    render.add_argument("--png", type=int, default=0, help="also draw the first PNG samples")
+    render.add_argument("--cache-dir", default=None)
+    rscale = render.add_mutually_exclusive_group()
+    rscale.add_argument("--scale", type=float, default=None)
+    rscale.add_argument("--target-diagonal", type=float, default=None)
+    render.set_defaults(func=cmd_render)
+
+    data = sub.add_parser("data", help="datasets of labelled clouds")
+    data_sub = data.add_subparsers(dest="data_command", required=True)
+    dgen = data_sub.add_parser("generate", help="render a split into resumable shards")
+    dgen.add_argument("--config", default="cpu", choices=("cpu", "gpu"))
+    dgen.add_argument("--split", required=True,
+                      choices=("train", "validation", "unseen-instances", "unseen-categories"))
+    dgen.add_argument("--out", required=True)
+    dgen.add_argument("--limit", type=int, default=None, help="only the first LIMIT objects of the split")
+    dgen.add_argument("--cache-dir", default=None)
+    dgen.set_defaults(func=cmd_data_generate)
+    dshow = data_sub.add_parser("show", help="PNG of one sample of a shard or render file")
+    dshow.add_argument("file")
+    dshow.add_argument("--sample", type=int, default=0)
+    dshow.add_argument("--out", required=True)
+    dshow.set_defaults(func=cmd_data_show)
+
     demo = sub.add_parser("demo", help="end-to-end demo on an embedded default object")
     demo.add_argument("--category", default="cabinet", choices=ALL_CATEGORIES)
     demo.add_argument("--seed", type=int, default=0)
@@ -109,8 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "count", 1) is not None and getattr(args, "count", 1) < 1:
-        parser.error("--count must be >= 1")
+    for name in ("count", "states", "views"):
+        if getattr(args, name, 1) is not None and getattr(args, name, 1) < 1:
+            parser.error(f"--{name} must be >= 1")
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError) as err:  # format errors name the file and element

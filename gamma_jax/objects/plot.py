@@ -1,8 +1,8 @@
-"""A PNG picture of a compiled object model: every geom as MuJoCo sees it, with joint axes drawn.
+"""A PNG picture of a compiled object model: shaded ray-cast views (closed and opened) with joint axes drawn.
 
-Drawn from the compiled `mujoco.MjModel` (not the source files), so the picture shows exactly what simulation and the
-ray caster will see: boxes, spheres and convex hull meshes at a chosen joint configuration. matplotlib only, so it
-works on headless machines without OpenGL.
+Drawn from the compiled `mujoco.MjModel`, not the source files, so the picture shows exactly the geometry that
+simulation and the ray caster see. MuJoCo's native `mj_multiRay` gives depth and normals; matplotlib writes the
+PNG, so it works on headless machines without OpenGL.
 """
 
 from __future__ import annotations
@@ -11,36 +11,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-
-_BOX_FACES = np.array(
-    [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]], dtype=np.int64
-)
-
-
-def _box_corners(half: np.ndarray) -> np.ndarray:
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)
-    return signs * half
-
-
-def geom_polygons(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> list[np.ndarray]:
-    """World-frame polygons (each (k, 3)) outlining one geom; boxes, spheres/ellipsoids (as boxes) and meshes."""
-    rot = data.geom_xmat[geom].reshape(3, 3)
-    pos = data.geom_xpos[geom]
-    gtype = int(model.geom_type[geom])
-    if gtype == int(mujoco.mjtGeom.mjGEOM_MESH):
-        mesh = model.geom_dataid[geom]
-        v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-        f0, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
-        verts = model.mesh_vert[v0 : v0 + nv].astype(np.float64) @ rot.T + pos
-        faces = model.mesh_face[f0 : f0 + nf]
-        return [verts[f] for f in faces]
-    if gtype in (int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)):
-        size = model.geom_size[geom].copy()
-        if gtype == int(mujoco.mjtGeom.mjGEOM_SPHERE):
-            size[:] = size[0]
-        corners = _box_corners(size) @ rot.T + pos
-        return [corners[f] for f in _BOX_FACES]
-    return []
 
 
 def joint_configuration(model: mujoco.MjModel, fraction: float) -> np.ndarray:
@@ -53,68 +23,97 @@ def joint_configuration(model: mujoco.MjModel, fraction: float) -> np.ndarray:
     return qpos
 
 
+def _geom_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    rot = data.geom_xmat.reshape(-1, 3, 3)
+    centre = data.geom_xpos + np.einsum("gij,gj->gi", rot, model.geom_aabb[:, :3])
+    half = np.einsum("gij,gj->gi", np.abs(rot), model.geom_aabb[:, 3:])
+    keep = model.geom_type != int(mujoco.mjtGeom.mjGEOM_PLANE)
+    return (centre - half)[keep].min(axis=0), (centre + half)[keep].max(axis=0)
+
+
+def _camera(centre, size, azim_deg, elev_deg, fov_deg):
+    a, e = np.radians(azim_deg), np.radians(elev_deg)
+    forward = -np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    position = centre - forward * size / (2 * np.tan(np.radians(fov_deg) / 2)) * 1.15
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return position, forward, right, np.cross(right, forward)
+
+
+def shaded_view(model, data, centre, size, *, resolution=320, azim_deg=-145.0, elev_deg=25.0, fov_deg=40.0):
+    """(image (H, W, 3), project) where `project(points (k, 3)) -> (k, 2)` maps world points to pixel coords."""
+    position, forward, right, up = _camera(centre, size, azim_deg, elev_deg, fov_deg)
+    focal = 1.0 / np.tan(np.radians(fov_deg) / 2)
+    ys, xs = np.mgrid[0:resolution, 0:resolution]
+    px = (xs + 0.5) / resolution * 2 - 1
+    py = 1 - (ys + 0.5) / resolution * 2
+    dirs = forward * focal + px[..., None] * right + py[..., None] * up
+    dirs = (dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)).reshape(-1, 3)
+    n = len(dirs)
+    geom, dist, normal = np.zeros(n, np.int32), np.zeros(n), np.zeros(n * 3)
+    mujoco.mj_multiRay(model, data, position, dirs.reshape(-1), None, 1, -1, geom, dist, normal, n, 1e3 * size)
+    image = np.ones((n, 3))
+    hit = geom >= 0
+    light = np.array([-0.6, -0.4, 0.7]) / np.linalg.norm([-0.6, -0.4, 0.7])
+    shade = 0.35 + 0.65 * np.clip(np.abs(normal.reshape(-1, 3) @ light), 0, 1)
+    image[hit] = model.geom_rgba[geom[hit], :3] * shade[hit, None]
+
+    def project(points):
+        rel = np.atleast_2d(points) - position
+        depth = rel @ forward
+        u = (rel @ right) / depth * focal
+        v = (rel @ up) / depth * focal
+        return np.stack([(u + 1) / 2 * resolution - 0.5, (1 - v) / 2 * resolution - 0.5], axis=-1)
+
+    return image.reshape(resolution, resolution, 3), project
+
+
 def plot_model(
     model: mujoco.MjModel,
     out_path: str | Path,
     *,
-    open_fraction: float = 0.5,
+    open_fraction: float = 0.6,
     movable_joints: tuple[str, ...] | None = None,
     title: str = "",
+    resolution: int = 320,
 ) -> Path:
-    """Write a PNG of `model` with limited joints opened to `open_fraction` and each joint axis drawn as an arrow.
-
-    Axes of `movable_joints` (names; default all) are drawn in red (revolute) or blue (prismatic) through their
-    anchor at the drawn configuration; bodies are coloured per link.
-    """
+    """Write a PNG of `model` closed and with limited joints at `open_fraction`, each joint axis drawn through its
+    anchor: red for revolute, blue for prismatic (only `movable_joints` by name, if given)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+    if model.ngeom == 0:
+        raise ValueError("model has no geoms to draw")
     data = mujoco.MjData(model)
-    data.qpos[:] = joint_configuration(model, open_fraction)
     mujoco.mj_forward(model, data)
-
-    fig = plt.figure(figsize=(7, 7), dpi=110)
-    ax = fig.add_subplot(projection="3d")
-    palette = plt.get_cmap("tab10")
-    all_points = []
-    for geom in range(model.ngeom):
-        polys = geom_polygons(model, data, geom)
-        if not polys:
-            continue
-        body = model.geom_bodyid[geom]
-        colour = (0.75, 0.75, 0.72) if body <= 1 else palette((body - 2) % 10)
-        ax.add_collection3d(
-            Poly3DCollection(polys, facecolor=colour, edgecolor=(0, 0, 0, 0.15), linewidth=0.2, alpha=0.55)
-        )
-        all_points.append(np.concatenate(polys, axis=0))
-    if not all_points:
-        raise ValueError("model has no drawable geoms")
-    points = np.concatenate(all_points, axis=0)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    span = float(np.max(hi - lo))
-    for j in range(model.njnt):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
-        if movable_joints is not None and name not in movable_joints:
-            continue
-        anchor, axis = data.xanchor[j], data.xaxis[j]
-        revolute = int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
-        colour = "red" if revolute else "blue"
-        start = anchor - 0.35 * span * axis if revolute else anchor
-        vec = (0.7 if revolute else 0.4) * span * axis
-        ax.quiver(*start, *vec, color=colour, linewidth=2.5, arrow_length_ratio=0.12)
-        ax.scatter(*anchor, color=colour, s=25)
-        ax.text(*(start + vec), name, color=colour, fontsize=8)
-    centre = (lo + hi) / 2
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-        setter(c - 0.6 * span, c + 0.6 * span)
-    ax.set_xlabel("x (front is -x)")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
-    ax.view_init(elev=25, azim=-150)
-    ax.set_title(title or "object", fontsize=10)
+    lo, hi = _geom_bounds(model, data)
+    centre, size = (lo + hi) / 2, float(np.linalg.norm(hi - lo))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5.2), dpi=110)
+    for ax, fraction in zip(axes, (0.0, open_fraction)):
+        data.qpos[:] = joint_configuration(model, fraction)
+        mujoco.mj_forward(model, data)
+        image, project = shaded_view(model, data, centre, size * 1.1, resolution=resolution)
+        ax.imshow(image)
+        for j in range(model.njnt):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
+            if movable_joints is not None and name not in movable_joints:
+                continue
+            revolute = int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+            anchor, axis = data.xanchor[j], data.xaxis[j]
+            if not revolute:  # draw a slide from its body's centre, where it is visible
+                anchor = data.xipos[model.jnt_bodyid[j]]
+            ends = project(np.stack([anchor - 0.25 * size * axis, anchor + 0.25 * size * axis]))
+            colour = "red" if revolute else "blue"
+            ax.annotate("", xy=ends[1], xytext=ends[0],
+                        arrowprops=dict(arrowstyle="-|>", color=colour, lw=2.2, mutation_scale=14))
+            ax.text(*ends[1], name, color=colour, fontsize=7)
+        ax.set_xlim(0, resolution)
+        ax.set_ylim(resolution, 0)
+        ax.set_axis_off()
+        ax.set_title("closed" if fraction == 0 else f"opened to {fraction:.0%} of each range", fontsize=9)
+    fig.suptitle(title or "object", fontsize=11)
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

@@ -1,0 +1,1 @@
+"""Datasets of labelled partial clouds: splits by seed, sharded resumable generation, loading."""

@@ -1,0 +1,145 @@
+"""Dataset generation: split objects -> MJCF -> scene -> labelled clouds -> one shard per object. Resumable.
+
+Killed and restarted, `generate_split` verifies the shards already written (a truncated or corrupt one is reported,
+removed and made again) and renders only what is missing; finished shards are never rewritten. Shards are written
+atomically, so a kill mid-write leaves at most a `.tmp` file, which is discarded.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gamma_jax.data.config import DataConfig
+from gamma_jax.data.shards import ShardError, cloud_arrays, read_shard, write_shard
+from gamma_jax.data.splits import ObjectSpec, split_objects, split_record
+from gamma_jax.objects.mjcf import convert
+from gamma_jax.objects.types import ArticulatedObject
+from gamma_jax.sim.render import RenderConfig, RenderError, make_mjx_renderer, make_native_renderer
+from gamma_jax.sim.scene import Scene, build_scene, check_states, sample_states
+
+
+def object_key(seed: int) -> jax.Array:
+    """A JAX key derived from an object's (64-bit) seed."""
+    return jax.random.key(int(np.random.SeedSequence(int(seed)).generate_state(1, np.uint32)[0]))
+
+
+def render_scene(scene: Scene, key: jax.Array, states: int, views: int, render: RenderConfig,
+                 joint_states: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """`states` joint states (uniform in the limits, or the given `joint_states`) x `views` cameras each."""
+    k_states, k_views = jax.random.split(key)
+    if joint_states is None:
+        joint_states = np.asarray(sample_states(k_states, scene, states))
+    else:
+        check_states(scene, joint_states)
+    per_sample = jnp.repeat(jnp.asarray(joint_states, jnp.float32), views, axis=0)
+    keys = jax.random.split(k_views, per_sample.shape[0])
+    renderer = make_mjx_renderer(scene, render) if render.backend == "mjx" else make_native_renderer(scene, render)
+    clouds = renderer(keys, per_sample)
+    arrays = cloud_arrays(clouds)
+    empty = np.nonzero(arrays["num_hits"] == 0)[0]
+    if empty.size:
+        raise RenderError(f"{scene.source}: sample {int(empty[0])}: every ray missed the object")
+    return arrays
+
+
+def render_object(obj: ArticulatedObject, work_dir: Path, key: jax.Array, states: int, views: int,
+                  render: RenderConfig, *, cache_dir=None) -> tuple[dict[str, np.ndarray], Scene]:
+    """Convert `obj` into `work_dir` and render its labelled clouds."""
+    result = convert(obj, work_dir, cache_dir=cache_dir)
+    scene = build_scene(result.xml_path)
+    return render_scene(scene, key, states, views, render), scene
+
+
+def shard_path(out_dir: Path, spec: ObjectSpec) -> Path:
+    return out_dir / f"shard_{spec.index:05d}.npz"
+
+
+def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *, limit: int | None = None,
+                   cache_dir=None, progress: bool = True) -> dict:
+    """Write the shards of `split` under `out_dir` (resuming), a `manifest.json`, and return a report dict."""
+    from tqdm import tqdm
+
+    from gamma_jax.objects.procedural import generate
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in out_dir.glob("*.tmp"):
+        stale.unlink()
+    objects = split_objects(config, split)[:limit]
+    _write_manifest(config, split, out_dir)
+    todo, repaired = [], []
+    for spec in objects:
+        path = shard_path(out_dir, spec)
+        if path.exists():
+            try:
+                read_shard(path)
+                continue
+            except ShardError as error:
+                print(f"gamma-jax data: {error}; rendering it again", file=sys.stderr)
+                path.unlink()
+                repaired.append(path.name)
+        todo.append(spec)
+    clouds, start = 0, time.perf_counter()
+    bar = tqdm(todo, desc=f"{split}", unit="obj", disable=not progress, dynamic_ncols=True)
+    for spec in bar:
+        obj = generate(spec.category, spec.seed)
+        arrays, scene = render_object(obj, out_dir / "mjcf" / spec.name, object_key(spec.seed), config.states,
+                                      config.views, config.render, cache_dir=cache_dir)
+        meta = {"object": spec.name, "category": spec.category, "split": split, "source": "procedural",
+                "seed": np.int64(spec.seed), "diagonal": np.float64(2 * scene.radius)}
+        write_shard(shard_path(out_dir, spec), arrays, meta)
+        clouds += arrays["points"].shape[0]
+        bar.set_postfix(clouds_per_s=f"{clouds / (time.perf_counter() - start):.1f}")
+    return {"split": split, "objects": len(objects), "rendered": len(todo), "skipped": len(objects) - len(todo),
+            "repaired": repaired, "clouds": clouds, "seconds": time.perf_counter() - start}
+
+
+def _write_manifest(config: DataConfig, split: str, out_dir: Path) -> None:
+    manifest = {
+        "config": _jsonable(dataclasses.asdict(config)), "split": split, "seed": config.seed,
+        "objects": split_record(config)[split], "commit": git_commit(), "device": device_description(),
+    }
+    path = out_dir / "manifest.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old.get("config") != manifest["config"] or old.get("split") != split:
+            raise ValueError(f"{path}: this folder holds another config or split; use a fresh --out")
+        return
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=1))
+    os.replace(tmp, path)
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def git_commit() -> str:
+    """The checkout's commit (with '+dirty' when there are uncommitted changes), or 'unknown'."""
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
+                               capture_output=True, text=True, check=True)
+        return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def device_description() -> str:
+    devices = jax.devices()
+    return f"{len(devices)} x {devices[0].device_kind} ({devices[0].platform})"

@@ -1,0 +1,60 @@
+"""PNG of a labelled cloud: points coloured by class (static grey, revolute red, prismatic blue) with each movable
+part's axis and origin drawn, from a shard sample or a `gamma-jax render` output. Camera frame, seen from the
+camera's side so the picture resembles the depth view."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+CLASS_COLOURS = {0: (0.65, 0.65, 0.65), 1: (0.85, 0.15, 0.1), 2: (0.1, 0.3, 0.9)}
+
+
+def plot_cloud(arrays: dict[str, np.ndarray], sample: int, out_path: str | Path, title: str = "") -> Path:
+    """Draw sample `sample` of shard-format `arrays` to `out_path`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    count = arrays["points"].shape[0]
+    if not 0 <= sample < count:
+        raise ValueError(f"sample {sample} out of range: the file holds {count} samples")
+    points = arrays["points"][sample]
+    cls = arrays["cls"][sample]
+    # camera frame (x right, y down, z forward) -> plot frame (x right, y forward, z up)
+    to_plot = lambda p: np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
+    shown = to_plot(points)
+    fig = plt.figure(figsize=(7, 6), dpi=110)
+    ax = fig.add_subplot(projection="3d")
+    colours = np.array([CLASS_COLOURS[int(c)] for c in cls])
+    ax.scatter(shown[:, 0], shown[:, 1], shown[:, 2], c=colours, s=1.5, depthshade=False)
+    span = float(np.max(shown.max(0) - shown.min(0)))
+    for k, kind in enumerate(arrays["part_type"][sample]):
+        axis, origin = to_plot(arrays["part_axis"][sample, k]), to_plot(arrays["part_origin"][sample, k])
+        visible = arrays["instance"][sample] == k + 1
+        if visible.any():  # draw the axis beside the part: through the foot of its visible centroid
+            centroid = shown[visible].mean(axis=0)
+            origin = centroid if kind == 2 else origin + ((centroid - origin) @ axis) * axis
+        colour = CLASS_COLOURS[int(kind)]
+        start = origin - 0.3 * span * axis
+        ax.plot(*np.stack([start, origin + 0.3 * span * axis]).T, color=colour, linewidth=2.5)
+        ax.quiver(*origin, *(0.3 * span * axis), color="k", linewidth=1.5, arrow_length_ratio=0.2)
+        ax.scatter(*origin, color="k", s=30, marker="x")
+    centre = (shown.max(0) + shown.min(0)) / 2
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        setter(c - 0.55 * span, c + 0.55 * span)
+    ax.view_init(elev=10, azim=-90)
+    ax.set_xlabel("x (right)")
+    ax.set_ylabel("depth")
+    ax.set_zlabel("up")
+    counts = np.bincount(cls.astype(np.int64), minlength=3)
+    ax.set_title(title or f"sample {sample}: static {counts[0]}, revolute {counts[1]}, prismatic {counts[2]} pts",
+                 fontsize=9)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out_path)
+    plt.close(fig)
+    return out_path
