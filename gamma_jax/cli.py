@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--seed", type=int, default=0)
     render.add_argument("--out", required=True)
     render.add_argument("--config", default="cpu", choices=("cpu", "gpu"), help="render preset (size, points)")
-    render.add_argument("--backend", default=None, choices=("mjx", "native"), help="override the preset's")
+    render.add_argument("--backend", default=None, choices=("mjx", "native", "polytope"), help="override the preset's")
     render.add_argument("--png", type=int, default=0, help="also draw the first PNG samples")
     render.add_argument("--cache-dir", default=None)
     rscale = render.add_mutually_exclusive_group()

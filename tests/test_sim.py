@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -14,8 +15,10 @@ from gamma_jax import kinematics
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
 from gamma_jax.sim import camera as cam
-from gamma_jax.sim.render import RenderConfig, RenderError, make_mjx_renderer, make_native_renderer, render_clouds
-from gamma_jax.sim.scene import SceneError, build_scene, check_states, sample_states
+from gamma_jax.sim.polytope import PolytopeError, polytope_table, raycast_polytopes
+from gamma_jax.sim.raycast import raycast_native
+from gamma_jax.sim.render import RenderConfig, RenderError, make_native_renderer, make_renderer, render_clouds
+from gamma_jax.sim.scene import OBJECT_GROUPS, SceneError, build_scene, check_states, sample_states
 
 CONFIG = RenderConfig(intrinsics=cam.Intrinsics(64, 64), num_points=512, chunk=1024, backend="native")
 
@@ -139,24 +142,63 @@ def test_moving_a_joint_moves_exactly_its_points(scene, clouds):
     assert np.median(_box_surface_distance(model, data, door_geoms, world[instance == 1])) > 1e-3
 
 
-def test_backends_agree(scene):
-    """MJX and native ray casting see the same image: same geom per pixel (edge pixels aside), same depth."""
+@pytest.mark.parametrize("backend", ["mjx", "polytope"])
+def test_backends_agree(scene, backend):
+    """Every backend sees the native image: same geoms (grazing edge pixels aside), same depth, same labels."""
     states = sample_states(jax.random.key(3), scene, 2)
-    native = make_native_renderer(scene, CONFIG)(jax.random.split(jax.random.key(4), 2), states)
-    mjx_cfg = RenderConfig(CONFIG.intrinsics, CONFIG.ranges, CONFIG.num_points, CONFIG.chunk, "mjx")
-    fast = make_mjx_renderer(scene, mjx_cfg)(jax.random.split(jax.random.key(4), 2), states)
-    np.testing.assert_allclose(np.asarray(native.camera_position), np.asarray(fast.camera_position), atol=1e-6)
-    hits_n, hits_m = np.asarray(native.num_hits), np.asarray(fast.num_hits)
-    assert np.all(np.abs(hits_n - hits_m) <= 0.002 * hits_n + 2)
+    keys = jax.random.split(jax.random.key(4), 2)
+    native = make_native_renderer(scene, CONFIG)(keys, states)
+    other = make_renderer(scene, dataclasses.replace(CONFIG, backend=backend))(keys, states)
+    np.testing.assert_allclose(np.asarray(native.camera_position), np.asarray(other.camera_position), atol=1e-6)
+    hits_n, hits_o = np.asarray(native.num_hits), np.asarray(other.num_hits)
+    assert np.all(np.abs(hits_n - hits_o) <= 0.002 * hits_n + 2)
+    for field in ("qpos", "part_type", "part_axis_world", "part_origin_world", "part_state"):
+        np.testing.assert_allclose(np.asarray(getattr(native, field)), np.asarray(getattr(other, field)),
+                                   atol=1e-5, err_msg=field)
     for b in range(2):
-        a = np.asarray(native.points[b])
-        c = np.asarray(fast.points[b])
-        # same content: every point of one cloud lies on the other's surface sample set (nearest neighbour)
+        a, c = np.asarray(native.points[b]), np.asarray(other.points[b])
         nearest = np.min(np.linalg.norm(a[:, None] - c[None], axis=-1), axis=1)
-        assert np.median(nearest) < 0.02
-        if hits_n[b] == hits_m[b]:
+        assert np.median(nearest) < 0.02  # same surfaces even where one edge pixel shifts the selection
+        if hits_n[b] == hits_o[b]:
             np.testing.assert_allclose(a, c, atol=1e-4)
-            assert np.array_equal(np.asarray(native.labels.instance[b]), np.asarray(fast.labels.instance[b]))
+            assert np.array_equal(np.asarray(native.labels.instance[b]), np.asarray(other.labels.instance[b]))
+            np.testing.assert_allclose(np.asarray(native.labels.projection[b]),
+                                       np.asarray(other.labels.projection[b]), atol=1e-4)
+
+
+def test_polytope_caster_matches_native_rays_exactly(scene):
+    """Per pixel, before any resampling: geom ids and depths of the polytope caster equal mj_multiRay's."""
+    model, data = scene.model, mujoco.MjData(scene.model)
+    data.qpos[:] = np.asarray(sample_states(jax.random.key(7), scene, 1))[0]
+    mujoco.mj_kinematics(model, data)
+    camera = cam.sample_camera(jax.random.key(8), jnp.asarray(scene.centre, jnp.float32), jnp.float32(scene.radius),
+                               cam.CameraRanges())
+    directions = cam.world_rays(camera, cam.pixel_rays(cam.Intrinsics(96, 96)))
+    dist_n, geom_n = raycast_native(model, data, np.asarray(camera.position), np.asarray(directions),
+                                    geomgroup=OBJECT_GROUPS)
+    geoms = np.nonzero(scene.object_geom)[0]
+    table = polytope_table(model, geoms, num_geoms=len(geoms) + 5, num_planes=12)  # padding must not matter
+    pos = np.concatenate([data.geom_xpos[geoms], np.zeros((5, 3))])
+    rot = np.concatenate([data.geom_xmat[geoms].reshape(-1, 3, 3), np.tile(np.eye(3), (5, 1, 1))])
+    dist_p, geom_p = raycast_polytopes(table, jnp.asarray(pos, jnp.float32), jnp.asarray(rot, jnp.float32),
+                                       camera.position, directions, chunk=1000)
+    dist_p, geom_p = np.asarray(dist_p), np.asarray(geom_p)
+    assert (geom_n >= 0).sum() > 1000
+    assert np.mean((geom_n >= 0) == (geom_p >= 0)) > 0.999
+    # Where two geoms share a face (the fixture's walls overlap at the corners) either may win the tie: compare the
+    # part each hit belongs to, and the depth.
+    part = lambda g: np.where(g >= 0, scene.geom_part[np.clip(g, 0, None)], -1)
+    assert np.mean(part(geom_n) == part(geom_p)) > 0.999
+    both = (geom_n >= 0) & (geom_p >= 0)
+    np.testing.assert_allclose(dist_p[both], dist_n[both], atol=1e-4)
+
+
+def test_polytope_table_rejects_other_geoms():
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0])
+    model = spec.compile()
+    with pytest.raises(PolytopeError, match="ball"):
+        polytope_table(model, np.array([0]))
 
 
 def test_invisible_object_is_a_clear_error(tmp_path):

@@ -24,7 +24,7 @@ from gamma_jax.data.shards import ShardError, cloud_arrays, read_shard, write_sh
 from gamma_jax.data.splits import ObjectSpec, split_objects, split_record
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.objects.types import ArticulatedObject
-from gamma_jax.sim.render import RenderConfig, RenderError, make_mjx_renderer, make_native_renderer
+from gamma_jax.sim.render import RenderConfig, RenderError, make_renderer
 from gamma_jax.sim.scene import Scene, build_scene, check_states, sample_states
 
 
@@ -43,8 +43,7 @@ def render_scene(scene: Scene, key: jax.Array, states: int, views: int, render: 
         check_states(scene, joint_states)
     per_sample = jnp.repeat(jnp.asarray(joint_states, jnp.float32), views, axis=0)
     keys = jax.random.split(k_views, per_sample.shape[0])
-    renderer = make_mjx_renderer(scene, render) if render.backend == "mjx" else make_native_renderer(scene, render)
-    clouds = renderer(keys, per_sample)
+    clouds = make_renderer(scene, render)(keys, per_sample)
     arrays = cloud_arrays(clouds)
     empty = np.nonzero(arrays["num_hits"] == 0)[0]
     if empty.size:

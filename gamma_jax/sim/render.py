@@ -1,14 +1,16 @@
 """Labelled partial point clouds: joint state + camera -> ray-cast depth -> N labelled points in the camera frame.
 
 `render_clouds(scene, key, states, config)` renders one view per state, batched. Two backends behind one function:
-`"mjx"` (jit + vmap of chunked `mjx.ray`, the accelerator path) and `"native"` (MuJoCo's C `mj_multiRay`, ~10x
-faster than MJX on a CPU). Both share the camera sampling and the point selection and labelling code, so for the
+`"mjx"` (jit + vmap of chunked `mjx.ray`), `"native"` (MuJoCo's C `mj_multiRay`, ~10x faster than MJX on a CPU)
+and `"polytope"` (an exact half-space caster for boxes and convex meshes on padded tables: one compiled program for
+every object, the fast accelerator path). Both share the camera sampling and the point selection and labelling code, so for the
 same key they return the same content (checked by a test).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Literal
 
 import jax
@@ -20,10 +22,11 @@ from mujoco import mjx
 
 from gamma_jax.sim import camera as cam
 from gamma_jax.sim.labels import PointLabels, label_points
+from gamma_jax.sim.polytope import polytope_table, raycast_polytopes
 from gamma_jax.sim.raycast import DEFAULT_CHUNK, raycast_mjx, raycast_native
 from gamma_jax.sim.scene import OBJECT_GROUPS, Scene
 
-Backend = Literal["mjx", "native"]
+Backend = Literal["mjx", "native", "polytope"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,43 +61,61 @@ class Cloud:
     num_hits: jax.Array  # () rays that hit the object (before resampling)
 
 
+@struct.dataclass
+class PartTables:
+    """Per-scene label tables as arrays (so one compiled renderer can serve many scenes of padded sizes)."""
+
+    object_geom: jax.Array  # (ngeom,) bool: ray hits on these count as object points
+    geom_part: jax.Array  # (ngeom,) movable part of each geom (0 static)
+    part_type: jax.Array  # (K,) 1 revolute, 2 prismatic (0 for padding)
+    part_range: jax.Array  # (K, 2) limits, nan where unlimited
+    part_qposadr: jax.Array  # (K,) qpos address of each part's joint
+
+
+def part_tables(scene: Scene) -> PartTables:
+    model = scene.model
+    limited = np.asarray(model.jnt_limited[scene.part_joints], dtype=bool)
+    part_range = np.where(limited[:, None], model.jnt_range[scene.part_joints], np.nan).reshape(-1, 2)
+    return PartTables(
+        object_geom=jnp.asarray(scene.object_geom), geom_part=jnp.asarray(scene.geom_part),
+        part_type=jnp.asarray(scene.part_type), part_range=jnp.asarray(part_range, jnp.float32),
+        part_qposadr=jnp.asarray(model.jnt_qposadr[scene.part_joints], jnp.int32),
+    )
+
+
 def _part_frames(scene: Scene, xaxis, xanchor):
     joints = jnp.asarray(scene.part_joints)
     return xaxis[joints], xanchor[joints]
 
 
-def _finish(scene: Scene, config: RenderConfig, key, camera, directions, dist, geom, qpos, axis_w, origin_w):
+def finish_cloud(config: RenderConfig, tables: PartTables, key, camera, directions, dist, geom, qpos, axis_w,
+                 origin_w) -> Cloud:
     """Select N of the object hits (without replacement when there are enough), label and move to the camera."""
-    object_geom = jnp.asarray(scene.object_geom)
-    valid = (dist >= 0) & (geom >= 0) & object_geom[jnp.clip(geom, 0)]
+    valid = (dist >= 0) & (geom >= 0) & tables.object_geom[jnp.clip(geom, 0)]
     k_pick, k_fill = jax.random.split(key)
     score = jnp.where(valid, jax.random.uniform(k_pick, valid.shape), -1.0)
     top_score, top_index = jax.lax.top_k(score, config.num_points)
     fill = jax.random.choice(k_fill, valid.shape[0], (config.num_points,), p=valid / jnp.maximum(valid.sum(), 1))
     index = jnp.where(top_score >= 0, top_index, fill)
     points_w = camera.position + dist[index, None] * directions[index]
-    geom_n = geom[index]
-    labels_w = label_points(points_w, valid[index], geom_n, jnp.asarray(scene.geom_part),
-                            jnp.asarray(scene.part_type), axis_w, origin_w)
-    rot_t = camera.rotation.T
-    to_cam = lambda v: v @ rot_t.T
+    labels_w = label_points(points_w, valid[index], geom[index], tables.geom_part, tables.part_type, axis_w,
+                            origin_w)
+    to_cam = lambda v: v @ camera.rotation
     labels = labels_w.replace(offset=to_cam(labels_w.offset), projection=to_cam(labels_w.projection),
                               direction=to_cam(labels_w.direction))
-    model = scene.model
-    limited = np.asarray(model.jnt_limited[scene.part_joints], dtype=bool)
-    part_range = np.where(limited[:, None], model.jnt_range[scene.part_joints], np.nan).reshape(-1, 2)
     return Cloud(
         points=to_cam(points_w - camera.position), labels=labels, camera_position=camera.position,
-        camera_rotation=camera.rotation, qpos=qpos, part_type=jnp.asarray(scene.part_type),
+        camera_rotation=camera.rotation, qpos=qpos, part_type=tables.part_type,
         part_axis=to_cam(axis_w), part_origin=to_cam(origin_w - camera.position), part_axis_world=axis_w,
-        part_origin_world=origin_w, part_range=jnp.asarray(part_range, dtype=jnp.float32),
-        part_state=qpos[jnp.asarray(model.jnt_qposadr[scene.part_joints])], num_hits=valid.sum(),
+        part_origin_world=origin_w, part_range=tables.part_range, part_state=qpos[tables.part_qposadr],
+        num_hits=valid.sum(),
     )
 
 
 def make_mjx_renderer(scene: Scene, config: RenderConfig):
     """A jitted `(keys (B,), states (B, nq)) -> Cloud` batch renderer on MJX (compile once per scene/config)."""
     mjx_model = mjx.put_model(scene.model)
+    tables = part_tables(scene)
     camera_rays = cam.pixel_rays(config.intrinsics)
     centre, radius = jnp.asarray(scene.centre, jnp.float32), jnp.float32(scene.radius)
 
@@ -106,7 +127,7 @@ def make_mjx_renderer(scene: Scene, config: RenderConfig):
         dist, geom = raycast_mjx(mjx_model, data, camera.position, directions, geomgroup=OBJECT_GROUPS,
                                  chunk=config.chunk)
         axis_w, origin_w = _part_frames(scene, data.xaxis, data.xanchor)
-        return _finish(scene, config, k_pick, camera, directions, dist, geom, qpos, axis_w, origin_w)
+        return finish_cloud(config, tables, k_pick, camera, directions, dist, geom, qpos, axis_w, origin_w)
 
     return jax.jit(jax.vmap(one))
 
@@ -118,7 +139,8 @@ def make_native_renderer(scene: Scene, config: RenderConfig):
     split_and_camera = jax.jit(lambda key: (jax.random.split(key)[1],
                                             cam.sample_camera(jax.random.split(key)[0], centre, radius,
                                                               config.ranges)))
-    finish = jax.jit(lambda *args: _finish(scene, config, *args))
+    tables = part_tables(scene)
+    finish = jax.jit(lambda *args: finish_cloud(config, tables, *args))
     world_rays = jax.jit(cam.world_rays)
     data = mujoco.MjData(scene.model)
 
@@ -140,12 +162,98 @@ def make_native_renderer(scene: Scene, config: RenderConfig):
     return render
 
 
+@dataclasses.dataclass(frozen=True)
+class Padding:
+    """Granularity the polytope renderer pads scenes to, so objects of similar size share one compiled program."""
+
+    geoms: int = 64
+    planes: int = 8
+    parts: int = 8
+    qpos: int = 16
+
+
+def _round_up(value: int, step: int) -> int:
+    return max(step, -(-value // step) * step)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _polytope_batch(config: RenderConfig, table, tables, centre, radius, keys, qpos, geom_pos, geom_rot, axis_w,
+                    origin_w):
+    camera_rays = cam.pixel_rays(config.intrinsics)
+
+    def one(key, q, pos, rot, axis, origin):
+        k_cam, k_pick = jax.random.split(key)
+        camera = cam.sample_camera(k_cam, centre, radius, config.ranges)
+        directions = cam.world_rays(camera, camera_rays)
+        dist, row = raycast_polytopes(table, pos, rot, camera.position, directions, chunk=config.chunk)
+        return finish_cloud(config, tables, k_pick, camera, directions, dist, row, q, axis, origin)
+
+    return jax.vmap(one)(keys, qpos, geom_pos, geom_rot, axis_w, origin_w)
+
+
+def make_polytope_renderer(scene: Scene, config: RenderConfig, padding: Padding = Padding()):
+    """The exact polytope ray caster (boxes + convex meshes) on padded tables: host MuJoCo kinematics gives geom
+    poses, one jitted program per padded size renders and labels the batch. Same content as the other backends."""
+    model = scene.model
+    geoms = np.nonzero(scene.object_geom)[0]
+    raw = polytope_table(model, geoms)
+    num_geoms = _round_up(len(geoms), padding.geoms)
+    table = polytope_table(model, geoms, num_geoms, _round_up(raw.offsets.shape[1], padding.planes))
+    rows = np.arange(num_geoms)
+    table = table.replace(geom=jnp.asarray(np.where(rows < len(geoms), rows, -1), jnp.int32))
+    k, k_pad = scene.num_parts, _round_up(scene.num_parts, padding.parts)
+    nq, q_pad = model.nq, _round_up(model.nq, padding.qpos)
+    base = part_tables(scene)
+    pad = lambda a, n, value: np.concatenate([np.asarray(a), np.full((n - len(a),) + np.shape(a)[1:], value,
+                                                                     np.asarray(a).dtype)])
+    tables = PartTables(
+        object_geom=table.active, geom_part=jnp.asarray(pad(scene.geom_part[geoms], num_geoms, 0)),
+        part_type=jnp.asarray(pad(scene.part_type, k_pad, 0)),
+        part_range=jnp.asarray(pad(base.part_range.reshape(-1, 2), k_pad, np.nan)),
+        part_qposadr=jnp.asarray(pad(base.part_qposadr, k_pad, 0)),
+    )
+    centre, radius = jnp.asarray(scene.centre, jnp.float32), jnp.float32(scene.radius)
+    data = mujoco.MjData(model)
+
+    def render(keys, states):
+        states = np.asarray(states, dtype=np.float64)
+        batch = states.shape[0]
+        pos = np.zeros((batch, num_geoms, 3), np.float32)
+        rot = np.tile(np.eye(3, dtype=np.float32), (batch, num_geoms, 1, 1))
+        axis, origin = np.zeros((batch, k_pad, 3), np.float32), np.zeros((batch, k_pad, 3), np.float32)
+        qpos = np.zeros((batch, q_pad), np.float32)
+        for b in range(batch):
+            data.qpos[:] = states[b]
+            mujoco.mj_kinematics(model, data)
+            pos[b, : len(geoms)] = data.geom_xpos[geoms]
+            rot[b, : len(geoms)] = data.geom_xmat[geoms].reshape(-1, 3, 3)
+            axis[b, :k] = data.xaxis[scene.part_joints]
+            origin[b, :k] = data.xanchor[scene.part_joints]
+            qpos[b, :nq] = states[b]
+        clouds = _polytope_batch(config, table, tables, centre, radius, keys, qpos, pos, rot, axis, origin)
+        return clouds.replace(
+            qpos=clouds.qpos[:, :nq], part_type=clouds.part_type[:, :k], part_axis=clouds.part_axis[:, :k],
+            part_origin=clouds.part_origin[:, :k], part_axis_world=clouds.part_axis_world[:, :k],
+            part_origin_world=clouds.part_origin_world[:, :k], part_range=clouds.part_range[:, :k],
+            part_state=clouds.part_state[:, :k],
+        )
+
+    return render
+
+
+def make_renderer(scene: Scene, config: RenderConfig):
+    """The batch renderer of `config.backend`: `(keys (B,), states (B, nq)) -> Cloud`."""
+    makers = {"mjx": make_mjx_renderer, "native": make_native_renderer, "polytope": make_polytope_renderer}
+    if config.backend not in makers:
+        raise ValueError(f"unknown render backend {config.backend!r}; expected one of {tuple(makers)}")
+    return makers[config.backend](scene, config)
+
+
 def render_clouds(scene: Scene, key: jax.Array, states, config: RenderConfig = RenderConfig()) -> Cloud:
     """Render one labelled view per joint state in `states` (B, nq); raises RenderError for empty views."""
     states = jnp.asarray(states, jnp.float32)
     keys = jax.random.split(key, states.shape[0])
-    renderer = make_mjx_renderer(scene, config) if config.backend == "mjx" else make_native_renderer(scene, config)
-    clouds = renderer(keys, states)
+    clouds = make_renderer(scene, config)(keys, states)
     empty = np.nonzero(np.asarray(clouds.num_hits) == 0)[0]
     if empty.size:
         raise RenderError(f"{scene.source}: sample {int(empty[0])} (of {states.shape[0]}): every ray missed the "
