@@ -84,4 +84,4 @@ def pixel_rays(intrinsics: Intrinsics) -> jax.Array:
 
 def world_rays(camera: CameraPose, camera_rays: jax.Array) -> jax.Array:
     """Camera-frame ray directions rotated into the world."""
-    return camera_rays @ camera.rotation.T
+    return jnp.matmul(camera_rays, camera.rotation.T, precision=jax.lax.Precision.HIGHEST)

@@ -91,14 +91,15 @@ def raycast_polytopes(table: PolytopeTable, geom_pos: jax.Array, geom_rot: jax.A
                       directions: jax.Array, *, chunk: int = 8192) -> tuple[jax.Array, jax.Array]:
     """Cast `directions` (R, 3) from `origin` (3,) against the table's geoms posed by `geom_pos` (G, 3) and
     `geom_rot` (G, 3, 3) (world-from-geom). Returns (R,) distance (-1 miss) and model geom id (-1 miss)."""
-    normals = jnp.einsum("gij,gpj->gpi", geom_rot, table.normals)  # world-frame normals (G, P, 3)
-    offsets = table.offsets + jnp.einsum("gpi,gi->gp", normals, geom_pos)
-    numer = offsets - normals @ origin  # (G, P): >= 0 where the origin is inside the half-space
+    exact = jax.lax.Precision.HIGHEST  # no TF32 on GPUs: depth and hit tests need full float32
+    normals = jnp.einsum("gij,gpj->gpi", geom_rot, table.normals, precision=exact)  # world frame (G, P, 3)
+    offsets = table.offsets + jnp.einsum("gpi,gi->gp", normals, geom_pos, precision=exact)
+    numer = offsets - jnp.matmul(normals, origin, precision=exact)  # (G, P): >= 0 where the origin is inside
     flat_normals = normals.reshape(-1, 3).T  # (3, G*P)
     num_geoms, num_planes = table.offsets.shape
 
     def cast(dirs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        denom = (dirs @ flat_normals).reshape(dirs.shape[0], num_geoms, num_planes)
+        denom = jnp.matmul(dirs, flat_normals, precision=exact).reshape(dirs.shape[0], num_geoms, num_planes)
         t = numer / jnp.where(denom == 0, 1.0, denom)
         enter = jnp.max(jnp.where(denom < 0, t, -jnp.inf), axis=-1)
         leave = jnp.min(jnp.where(denom > 0, t, jnp.inf), axis=-1)

@@ -100,7 +100,7 @@ def finish_cloud(config: RenderConfig, tables: PartTables, key, camera, directio
     points_w = camera.position + dist[index, None] * directions[index]
     labels_w = label_points(points_w, valid[index], geom[index], tables.geom_part, tables.part_type, axis_w,
                             origin_w)
-    to_cam = lambda v: v @ camera.rotation
+    to_cam = lambda v: jnp.matmul(v, camera.rotation, precision=jax.lax.Precision.HIGHEST)
     labels = labels_w.replace(offset=to_cam(labels_w.offset), projection=to_cam(labels_w.projection),
                               direction=to_cam(labels_w.direction))
     return Cloud(
