@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from gamma_jax.data.generate import device_description, git_commit
+from gamma_jax.provenance import device_description, git_commit
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.objects.partnet import load_partnet
 from gamma_jax.objects.procedural import generate
@@ -75,7 +75,8 @@ def objects(shared: Path, work: Path):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--backends", nargs="+", default=["polytope", "mjx"])
+    parser.add_argument("--backends", nargs="+", default=["polytope", "mjx"],
+                        help="mjx, native, polytope (stops at N hits), polytope-full (casts every ray)")
     parser.add_argument("--batches", nargs="+", type=int, default=[16, 64])
     parser.add_argument("--mjx-batch", type=int, default=8, help="batch for the (slow) mjx backend")
     parser.add_argument("--repeats", type=int, default=5)
@@ -94,7 +95,8 @@ def main() -> None:
             stats = scene_stats(scene)
             for backend in args.backends:
                 config = RenderConfig(intrinsics=Intrinsics(args.size, args.size), num_points=args.points,
-                                      chunk=args.chunk, backend=backend)
+                                      chunk=args.chunk, backend=backend.removesuffix("-full"),
+                                      stop_at_enough_hits=not backend.endswith("-full"))
                 batches = [args.mjx_batch] if backend == "mjx" else args.batches
                 if backend == "native":
                     batches = [min(args.batches)]

@@ -148,7 +148,8 @@ def test_backends_agree(scene, backend):
     states = sample_states(jax.random.key(3), scene, 2)
     keys = jax.random.split(jax.random.key(4), 2)
     native = make_native_renderer(scene, CONFIG)(keys, states)
-    other = make_renderer(scene, dataclasses.replace(CONFIG, backend=backend))(keys, states)
+    full_cast = dataclasses.replace(CONFIG, backend=backend, stop_at_enough_hits=False)  # num_hits of every ray
+    other = make_renderer(scene, full_cast)(keys, states)
     np.testing.assert_allclose(np.asarray(native.camera_position), np.asarray(other.camera_position), atol=1e-6)
     hits_n, hits_o = np.asarray(native.num_hits), np.asarray(other.num_hits)
     assert np.all(np.abs(hits_n - hits_o) <= 0.002 * hits_n + 2)
@@ -221,3 +222,23 @@ def test_states_outside_limits_are_rejected(scene):
     with pytest.raises(SceneError, match="door_hinge"):
         check_states(scene, bad)
     check_states(scene, np.asarray(sample_states(jax.random.key(0), scene, 4)))
+
+
+@pytest.mark.parametrize("num_points", [512, 4000])  # 4000 > the object's pixels: every ray cast, then filled
+def test_stopping_at_enough_hits_changes_nothing(scene, num_points):
+    """Casting rays in selection order and stopping at N hits gives exactly the points and labels of a full cast."""
+    config = dataclasses.replace(CONFIG, backend="polytope", num_points=num_points, chunk=256)
+    states = sample_states(jax.random.key(5), scene, 3)
+    keys = jax.random.split(jax.random.key(6), 3)
+    full = make_renderer(scene, dataclasses.replace(config, stop_at_enough_hits=False))(keys, states)
+    early = make_renderer(scene, config)(keys, states)
+    for name, a, b in zip(*zip(*jax.tree_util.tree_leaves_with_path(full)), jax.tree.leaves(early)):
+        if "num_hits" in jax.tree_util.keystr(name):
+            continue
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=jax.tree_util.keystr(name))
+    hits_full, hits_early = np.asarray(full.num_hits), np.asarray(early.num_hits)
+    assert np.all(hits_early <= hits_full) and np.all(hits_early >= min(num_points, hits_full.min()))
+    if num_points == 512:
+        assert np.all(hits_early < hits_full)  # it really stopped early
+    else:
+        np.testing.assert_array_equal(hits_early, hits_full)

@@ -60,7 +60,7 @@ def gpu_config() -> DataConfig:
         states=20,
         views=5,
         render=RenderConfig(intrinsics=Intrinsics(448, 448), ranges=CameraRanges(), num_points=10000, chunk=8192,
-                            backend="mjx"),
+                            backend="polytope"),
     )
 
 

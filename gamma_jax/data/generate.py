@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 from gamma_jax.data.config import DataConfig
 from gamma_jax.data.shards import ShardError, cloud_arrays, read_shard, write_shard
 from gamma_jax.data.splits import ObjectSpec, split_objects, split_record
+from gamma_jax.provenance import device_description, git_commit
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.objects.types import ArticulatedObject
 from gamma_jax.sim.render import RenderConfig, RenderError, make_renderer
@@ -125,20 +125,3 @@ def _jsonable(value):
     if isinstance(value, (list, tuple)):
         return [_jsonable(v) for v in value]
     return value
-
-
-def git_commit() -> str:
-    """The checkout's commit (with '+dirty' when there are uncommitted changes), or 'unknown'."""
-    repo = Path(__file__).resolve().parents[2]
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
-                               capture_output=True, text=True, check=True)
-        return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def device_description() -> str:
-    devices = jax.devices()
-    return f"{len(devices)} x {devices[0].device_kind} ({devices[0].platform})"

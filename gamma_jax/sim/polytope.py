@@ -87,18 +87,26 @@ def polytope_table(model: mujoco.MjModel, geoms: np.ndarray, num_geoms: int | No
                          active=jnp.asarray(geom_ids >= 0))
 
 
-def raycast_polytopes(table: PolytopeTable, geom_pos: jax.Array, geom_rot: jax.Array, origin: jax.Array,
-                      directions: jax.Array, *, chunk: int = 8192) -> tuple[jax.Array, jax.Array]:
-    """Cast `directions` (R, 3) from `origin` (3,) against the table's geoms posed by `geom_pos` (G, 3) and
-    `geom_rot` (G, 3, 3) (world-from-geom). Returns (R,) distance (-1 miss) and model geom id (-1 miss)."""
+def polytope_caster(tables: PolytopeTable | tuple[PolytopeTable, ...], geom_pos: jax.Array, geom_rot: jax.Array,
+                    origin: jax.Array):
+    """`cast(directions (R, 3)) -> (distance (R,) with -1 for a miss, table geom id (R,) or -1)` for rays from
+    `origin` against the geoms of `tables` posed by `geom_pos` (G, 3) and `geom_rot` (G, 3, 3) (world-from-geom; G
+    the tables' geoms end to end). Several tables let boxes (6 planes) and hulls (tens of planes) each be padded only
+    to their own plane count, so the rays x planes work is not dominated by padding."""
+    tables = tables if isinstance(tables, tuple) else (tables,)
     exact = jax.lax.Precision.HIGHEST  # no TF32 on GPUs: depth and hit tests need full float32
-    normals = jnp.einsum("gij,gpj->gpi", geom_rot, table.normals, precision=exact)  # world frame (G, P, 3)
-    offsets = table.offsets + jnp.einsum("gpi,gi->gp", normals, geom_pos, precision=exact)
-    numer = offsets - jnp.matmul(normals, origin, precision=exact)  # (G, P): >= 0 where the origin is inside
-    flat_normals = normals.reshape(-1, 3).T  # (3, G*P)
-    num_geoms, num_planes = table.offsets.shape
+    posed, start = [], 0
+    for table in tables:
+        num_geoms, num_planes = table.offsets.shape
+        pos, rot = geom_pos[start : start + num_geoms], geom_rot[start : start + num_geoms]
+        start += num_geoms
+        normals = jnp.einsum("gij,gpj->gpi", rot, table.normals, precision=exact)  # world frame (G, P, 3)
+        offsets = table.offsets + jnp.einsum("gpi,gi->gp", normals, pos, precision=exact)
+        numer = offsets - jnp.matmul(normals, origin, precision=exact)  # (G, P): >= 0 where the origin is inside
+        posed.append((table, normals.reshape(-1, 3).T, numer))
 
-    def cast(dirs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def cast_one(dirs, table, flat_normals, numer):
+        num_geoms, num_planes = table.offsets.shape
         denom = jnp.matmul(dirs, flat_normals, precision=exact).reshape(dirs.shape[0], num_geoms, num_planes)
         t = numer / jnp.where(denom == 0, 1.0, denom)
         enter = jnp.max(jnp.where(denom < 0, t, -jnp.inf), axis=-1)
@@ -107,13 +115,64 @@ def raycast_polytopes(table: PolytopeTable, geom_pos: jax.Array, geom_rot: jax.A
         hit = table.active & (enter <= leave) & (enter > 0) & ~parallel_outside
         dist = jnp.where(hit, enter, jnp.inf)
         best = jnp.argmin(dist, axis=-1)
-        best_dist = jnp.take_along_axis(dist, best[:, None], axis=-1)[:, 0]
-        missed = jnp.isinf(best_dist)
-        return jnp.where(missed, -1.0, best_dist), jnp.where(missed, -1, table.geom[best])
+        return jnp.take_along_axis(dist, best[:, None], axis=-1)[:, 0], table.geom[best]
 
+    def cast(dirs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        dists, geoms = zip(*(cast_one(dirs, *entry) for entry in posed))
+        dist, geom = jnp.stack(dists), jnp.stack(geoms)
+        nearest = jnp.argmin(dist, axis=0)
+        best_dist = jnp.take_along_axis(dist, nearest[None], axis=0)[0]
+        best_geom = jnp.take_along_axis(geom, nearest[None], axis=0)[0]
+        missed = jnp.isinf(best_dist)
+        return jnp.where(missed, -1.0, best_dist), jnp.where(missed, -1, best_geom)
+
+    return cast
+
+
+def raycast_chunked(cast, directions: jax.Array, *, chunk: int = 8192) -> tuple[jax.Array, jax.Array]:
+    """Every ray of `directions` (R, 3) through `cast`, `chunk` rays at a time (memory stays bounded)."""
     rays = directions.shape[0]
     chunk = min(chunk, rays)
     pad = (-rays) % chunk
     padded = jnp.concatenate([directions, jnp.zeros((pad, 3), directions.dtype)]) if pad else directions
     dist, geom = jax.lax.map(cast, padded.reshape(-1, chunk, 3))
     return dist.reshape(-1)[:rays], geom.reshape(-1)[:rays]
+
+
+def raycast_polytopes(table: PolytopeTable, geom_pos: jax.Array, geom_rot: jax.Array, origin: jax.Array,
+                      directions: jax.Array, *, chunk: int = 8192) -> tuple[jax.Array, jax.Array]:
+    """Cast every ray of `directions` (R, 3) from `origin` (3,) (see `polytope_caster`).
+    Returns (R,) distance (-1 miss) and the table's geom id (-1 miss)."""
+    return raycast_chunked(polytope_caster(table, geom_pos, geom_rot, origin), directions, chunk=chunk)
+
+
+def raycast_until_enough(cast, directions: jax.Array, order: jax.Array, is_hit, enough: int, *,
+                         chunk: int = 8192) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Cast rays in the given `order`, `chunk` at a time, and stop once `enough` of them hit (`is_hit(dist, geom)`).
+
+    Returns full-length (R,) distance and geom arrays with the rays never cast marked as misses (-1), and the number
+    of rays cast. When the first rays of `order` are the ones a later selection prefers, the selection sees exactly
+    what it would have seen after casting every ray, at a fraction of the cost (an object covers a part of the image;
+    N points need only about N / coverage rays).
+    """
+    rays = directions.shape[0]
+    chunk = min(chunk, rays)
+    num_chunks = -(-rays // chunk)
+    padded_order = jnp.concatenate([order, jnp.full((num_chunks * chunk - rays,), rays, order.dtype)])
+    padded_dirs = jnp.concatenate([directions, jnp.zeros((1, 3), directions.dtype)])  # row `rays`: a null ray
+
+    def more(carry):
+        i, _, _, hits = carry
+        return (hits < enough) & (i < num_chunks)
+
+    def step(carry):
+        i, dist, geom, hits = carry
+        index = jax.lax.dynamic_slice(padded_order, (i * chunk,), (chunk,))
+        d, g = cast(padded_dirs[index])
+        hits = hits + jnp.sum(is_hit(d, g) & (index < rays))
+        return i + 1, dist.at[index].set(d, mode="drop"), geom.at[index].set(g, mode="drop"), hits
+
+    start = (jnp.int32(0), jnp.full((rays,), -1.0, directions.dtype), jnp.full((rays,), -1, jnp.int32),
+             jnp.int32(0))
+    chunks, dist, geom, _ = jax.lax.while_loop(more, step, start)
+    return dist, geom, jnp.minimum(chunks * chunk, rays)

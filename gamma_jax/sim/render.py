@@ -22,7 +22,7 @@ from mujoco import mjx
 
 from gamma_jax.sim import camera as cam
 from gamma_jax.sim.labels import PointLabels, label_points
-from gamma_jax.sim.polytope import polytope_table, raycast_polytopes
+from gamma_jax.sim.polytope import polytope_caster, polytope_table, raycast_chunked, raycast_until_enough
 from gamma_jax.sim.raycast import DEFAULT_CHUNK, raycast_mjx, raycast_native
 from gamma_jax.sim.scene import OBJECT_GROUPS, Scene
 
@@ -36,6 +36,9 @@ class RenderConfig:
     num_points: int = 10000
     chunk: int = DEFAULT_CHUNK
     backend: Backend = "mjx"
+    # polytope backend: cast rays in the selection's order and stop at N object hits. The points and labels are
+    # identical to casting every ray; only `num_hits` then counts the hits among the rays actually cast.
+    stop_at_enough_hits: bool = True
 
 
 class RenderError(ValueError):
@@ -166,7 +169,8 @@ def make_native_renderer(scene: Scene, config: RenderConfig):
 class Padding:
     """Granularity the polytope renderer pads scenes to, so objects of similar size share one compiled program."""
 
-    geoms: int = 64
+    boxes: int = 16
+    hulls: int = 8
     planes: int = 8
     parts: int = 8
     qpos: int = 16
@@ -185,29 +189,53 @@ def _polytope_batch(config: RenderConfig, table, tables, centre, radius, keys, q
         k_cam, k_pick = jax.random.split(key)
         camera = cam.sample_camera(k_cam, centre, radius, config.ranges)
         directions = cam.world_rays(camera, camera_rays)
-        dist, row = raycast_polytopes(table, pos, rot, camera.position, directions, chunk=config.chunk)
+        cast = polytope_caster(table, pos, rot, camera.position)
+        if config.stop_at_enough_hits:
+            score = jax.random.uniform(jax.random.split(k_pick)[0], (directions.shape[0],))  # finish_cloud's
+            order = jnp.argsort(-score, stable=True)  # the order its top_k prefers rays in (ties: lower index)
+            dist, row, _ = raycast_until_enough(cast, directions, order, lambda d, g: (d >= 0) & (g >= 0),
+                                                config.num_points, chunk=config.chunk)
+        else:
+            dist, row = raycast_chunked(cast, directions, chunk=config.chunk)
         return finish_cloud(config, tables, k_pick, camera, directions, dist, row, q, axis, origin)
 
     return jax.vmap(one)(keys, qpos, geom_pos, geom_rot, axis_w, origin_w)
+
+
+def _split_tables(model: mujoco.MjModel, geoms: np.ndarray, padding: Padding):
+    """Boxes and hull meshes in two padded tables, always both so every object has the same program structure
+    (rows: boxes, then hulls). Returns (tables, row -> model geom id, -1 for padding)."""
+    is_box = model.geom_type[geoms] == int(mujoco.mjtGeom.mjGEOM_BOX)
+    groups = [(geoms[is_box], padding.boxes, 6), (geoms[~is_box], padding.hulls, None)]
+    tables, row_geom, start = [], [], 0
+    for members, step, planes in groups:
+        width = polytope_table(model, members).offsets.shape[1]  # both tables always: one program shape
+        rows = _round_up(len(members), step)
+        table = polytope_table(model, members, rows, planes or _round_up(width, padding.planes))
+        index = np.arange(rows)
+        tables.append(table.replace(geom=jnp.asarray(np.where(index < len(members), start + index, -1), jnp.int32)))
+        row_geom.append(np.concatenate([members, np.full(rows - len(members), -1)]))
+        start += rows
+    return tuple(tables), np.concatenate(row_geom).astype(np.int64)
 
 
 def make_polytope_renderer(scene: Scene, config: RenderConfig, padding: Padding = Padding()):
     """The exact polytope ray caster (boxes + convex meshes) on padded tables: host MuJoCo kinematics gives geom
     poses, one jitted program per padded size renders and labels the batch. Same content as the other backends."""
     model = scene.model
-    geoms = np.nonzero(scene.object_geom)[0]
-    raw = polytope_table(model, geoms)
-    num_geoms = _round_up(len(geoms), padding.geoms)
-    table = polytope_table(model, geoms, num_geoms, _round_up(raw.offsets.shape[1], padding.planes))
-    rows = np.arange(num_geoms)
-    table = table.replace(geom=jnp.asarray(np.where(rows < len(geoms), rows, -1), jnp.int32))
+    table, row_geom = _split_tables(model, np.nonzero(scene.object_geom)[0], padding)
+    real_rows = np.nonzero(row_geom >= 0)[0]
+    geoms = row_geom[real_rows]
+    num_rows = len(row_geom)
     k, k_pad = scene.num_parts, _round_up(scene.num_parts, padding.parts)
     nq, q_pad = model.nq, _round_up(model.nq, padding.qpos)
     base = part_tables(scene)
     pad = lambda a, n, value: np.concatenate([np.asarray(a), np.full((n - len(a),) + np.shape(a)[1:], value,
                                                                      np.asarray(a).dtype)])
+    geom_part = np.zeros(num_rows, np.asarray(scene.geom_part).dtype)
+    geom_part[real_rows] = scene.geom_part[geoms]
     tables = PartTables(
-        object_geom=table.active, geom_part=jnp.asarray(pad(scene.geom_part[geoms], num_geoms, 0)),
+        object_geom=jnp.asarray(row_geom >= 0), geom_part=jnp.asarray(geom_part),
         part_type=jnp.asarray(pad(scene.part_type, k_pad, 0)),
         part_range=jnp.asarray(pad(base.part_range.reshape(-1, 2), k_pad, np.nan)),
         part_qposadr=jnp.asarray(pad(base.part_qposadr, k_pad, 0)),
@@ -218,15 +246,15 @@ def make_polytope_renderer(scene: Scene, config: RenderConfig, padding: Padding 
     def render(keys, states):
         states = np.asarray(states, dtype=np.float64)
         batch = states.shape[0]
-        pos = np.zeros((batch, num_geoms, 3), np.float32)
-        rot = np.tile(np.eye(3, dtype=np.float32), (batch, num_geoms, 1, 1))
+        pos = np.zeros((batch, num_rows, 3), np.float32)
+        rot = np.tile(np.eye(3, dtype=np.float32), (batch, num_rows, 1, 1))
         axis, origin = np.zeros((batch, k_pad, 3), np.float32), np.zeros((batch, k_pad, 3), np.float32)
         qpos = np.zeros((batch, q_pad), np.float32)
         for b in range(batch):
             data.qpos[:] = states[b]
             mujoco.mj_kinematics(model, data)
-            pos[b, : len(geoms)] = data.geom_xpos[geoms]
-            rot[b, : len(geoms)] = data.geom_xmat[geoms].reshape(-1, 3, 3)
+            pos[b, real_rows] = data.geom_xpos[geoms]
+            rot[b, real_rows] = data.geom_xmat[geoms].reshape(-1, 3, 3)
             axis[b, :k] = data.xaxis[scene.part_joints]
             origin[b, :k] = data.xanchor[scene.part_joints]
             qpos[b, :nq] = states[b]

@@ -1,0 +1,29 @@
+"""Where a result came from: the git commit and the device, recorded in every result file."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import jax
+
+COMMIT_ENV = "GAMMA_JAX_COMMIT"  # set it where the checkout has no .git (e.g. a copied tree on the GPU machine)
+
+
+def git_commit() -> str:
+    """The checkout's commit (with '+dirty' when tracked files changed), else $GAMMA_JAX_COMMIT, else 'unknown'."""
+    repo = Path(__file__).resolve().parents[1]
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
+                               capture_output=True, text=True, check=True)
+        return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return os.environ.get(COMMIT_ENV, "unknown")
+
+
+def device_description() -> str:
+    """'<count> x <kind> (<platform>)' of the default JAX backend, e.g. '1 x NVIDIA H100 80GB HBM3 (gpu)'."""
+    devices = jax.devices()
+    return f"{len(devices)} x {devices[0].device_kind} ({devices[0].platform})"
