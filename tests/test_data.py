@@ -112,3 +112,28 @@ def test_render_command_writes_shard_format(tmp_path, capsys):
 def test_render_command_rejects_bad_input(tmp_path, capsys):
     assert main(["render", str(tmp_path / "missing"), "--out", str(tmp_path / "x.npz")]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+def test_online_pool_holds_the_shards_samples(tmp_path):
+    """Rendering a split into memory gives exactly the arrays the shards of the same split hold."""
+    from gamma_jax.data.online import render_pool
+
+    cfg = tiny_config()
+    generate_split(cfg, "unseen-categories", tmp_path, limit=3, progress=False)
+    pool = render_pool(cfg, "unseen-categories", limit=3, progress=False)
+    shards = [read_shard(tmp_path / f"shard_{i:05d}.npz") for i in range(3)]
+    samples = cfg.samples_per_object
+    assert pool["points"].shape == (3 * samples, 256, 3)
+    width = pool["part_type"].shape[1]
+    for i, shard in enumerate(shards):
+        rows = slice(i * samples, (i + 1) * samples)
+        assert set(pool["category"][rows]) == {str(shard["category"])}
+        assert set(pool["object"][rows]) == {str(shard["object"])}
+        np.testing.assert_allclose(pool["diagonal"][rows], float(shard["diagonal"]))
+        for key in CLOUD_KEYS:
+            if key.startswith("part_"):
+                k = shard[key].shape[1]
+                np.testing.assert_array_equal(pool[key][rows, :k], shard[key], err_msg=key)
+                assert (pool["part_type"][rows, k:] == 0).all() and k <= width
+            elif key != "qpos":
+                np.testing.assert_array_equal(pool[key][rows], shard[key], err_msg=key)
