@@ -1,0 +1,160 @@
+"""The articulation-modeling benchmark: labelled views -> batched network outputs -> clustering -> metrics.
+
+`predict_fn` maps a batch of clouds (B, N, 3) in metres (camera frame) to per-point outputs in metres: a tuple
+`(seg_logits, offset, projection, direction[, point_features])` or a mapping with those keys. It runs once per batch
+(one jitted call for many clouds); clustering and scoring run per cloud on the host. The network works in the
+authors' normalised frame, so its predict_fn denormalises lengths (gamma_jax.data.normalize) before returning.
+
+`oracle_predict_fn` turns ground-truth labels into perfect outputs: the upper bound of the clustering stage (and a
+test that an oracle scores AP 100 with ~0 joint errors).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from pathlib import Path
+from typing import Callable, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from gamma_jax.eval.metrics import IOU_THRESHOLD, SampleResult, aggregate, evaluate_sample
+from gamma_jax.infer.cluster import InferConfig, estimate_batch
+from gamma_jax.infer.estimate import ArticulationEstimate
+
+OUTPUT_KEYS = ("seg_logits", "offset", "projection", "direction", "point_features")
+PredictFn = Callable[[np.ndarray], "tuple | Mapping"]
+EstimateCallback = Callable[[Mapping, ArticulationEstimate, SampleResult], None]
+
+
+def samples_from_arrays(arrays: Mapping[str, np.ndarray]) -> Iterator[dict]:
+    """Per-view sample dicts of one shard's arrays (read_shard output): per-sample keys sliced, scalar object
+    metadata (object, category, diagonal, ...) copied into every view."""
+    count = len(arrays["points"])
+    for index in range(count):
+        yield {key: (value[index] if np.ndim(value) > 0 and len(value) == count else value)
+               for key, value in arrays.items()}
+
+
+def iter_shard_samples(source: str | os.PathLike | Iterable[str | os.PathLike]) -> Iterator[dict]:
+    """Per-view samples of every `shard_*.npz` in a directory (sorted), or of the given shard paths."""
+    from gamma_jax.data.shards import read_shard  # imports the simulator stack: only when reading shards
+
+    if isinstance(source, (str, os.PathLike)):
+        paths = sorted(Path(source).glob("shard_*.npz")) if Path(source).is_dir() else [Path(source)]
+    else:
+        paths = [Path(p) for p in source]
+    for path in paths:
+        yield from samples_from_arrays(read_shard(path))
+
+
+def unpack_outputs(outputs) -> dict[str, np.ndarray | None]:
+    """predict_fn's result as a dict of host numpy arrays (point_features None when absent)."""
+    if isinstance(outputs, Mapping):
+        values = [outputs.get(key) for key in OUTPUT_KEYS]
+    else:
+        outputs = tuple(outputs)
+        if len(outputs) not in (4, 5):
+            raise ValueError(f"predict_fn returned {len(outputs)} arrays; expected (seg_logits, offset, projection, "
+                             "direction[, point_features])")
+        values = list(outputs) + [None] * (5 - len(outputs))
+    missing = [key for key, value in zip(OUTPUT_KEYS[:4], values) if value is None]
+    if missing:
+        raise ValueError(f"predict_fn output lacks {missing}")
+    return {key: None if value is None else np.asarray(value) for key, value in zip(OUTPUT_KEYS, values)}
+
+
+def _cloud_key(points) -> str:
+    return hashlib.sha1(np.ascontiguousarray(np.asarray(points, np.float32)).tobytes()).hexdigest()
+
+
+def oracle_outputs(sample: Mapping, logit: float = 10.0) -> tuple[np.ndarray, ...]:
+    """Perfect per-point outputs of one sample from its labels: one-hot logits (x `logit`) and the true targets."""
+    cls = np.asarray(sample["cls"]).astype(np.int64)
+    logits = logit * np.eye(3, dtype=np.float32)[cls]
+    return (logits,) + tuple(np.asarray(sample[key], np.float32) for key in ("offset", "projection", "direction"))
+
+
+def oracle_predict_fn(samples: Iterable[Mapping], logit: float = 10.0) -> PredictFn:
+    """A predict_fn that returns the ground-truth outputs of any cloud among `samples` (looked up by the bytes of
+    its float32 points, so batches may come in any order); an unknown cloud raises KeyError."""
+    table = {_cloud_key(sample["points"]): oracle_outputs(sample, logit) for sample in samples}
+
+    def predict(points_batch):
+        rows = []
+        for points in np.asarray(points_batch):
+            key = _cloud_key(points)
+            if key not in table:
+                raise KeyError("oracle_predict_fn: a cloud that is not among its samples")
+            rows.append(table[key])
+        return tuple(np.stack(column) for column in zip(*rows))
+
+    return predict
+
+
+def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: InferConfig = InferConfig()
+                          ) -> tuple[list[ArticulationEstimate], float, float]:
+    """(estimates, network seconds, clustering seconds) for a batch of clouds (B, N, 3) in metres."""
+    points_batch = np.asarray(points_batch, np.float32)
+    start = time.perf_counter()
+    outputs = unpack_outputs(predict_fn(points_batch))  # np.asarray waits for the device
+    network_s = time.perf_counter() - start
+    start = time.perf_counter()
+    estimates = estimate_batch(points_batch, outputs["seg_logits"], outputs["offset"], outputs["projection"],
+                               outputs["direction"], config=infer_config, point_features=outputs["point_features"])
+    return estimates, network_s, time.perf_counter() - start
+
+
+def _batches(samples: Iterable[Mapping], batch_size: int) -> Iterator[list[Mapping]]:
+    """Consecutive samples in batches of at most `batch_size` clouds of one point count."""
+    batch: list[Mapping] = []
+    for sample in samples:
+        if batch and (len(batch) == batch_size or np.shape(sample["points"]) != np.shape(batch[0]["points"])):
+            yield batch
+            batch = []
+        batch.append(sample)
+    if batch:
+        yield batch
+
+
+def evaluate_modeling(samples: Iterable[Mapping], predict_fn: PredictFn, *, infer_config: InferConfig = InferConfig(),
+                      batch_size: int = 16, iou_threshold: float = IOU_THRESHOLD,
+                      on_estimate: EstimateCallback | None = None) -> dict:
+    """Score `predict_fn` + clustering on labelled views (shard keys plus 'category', 'diagonal', 'object').
+
+    Returns `{"per_category": {category: metrics}, "average": metrics, "n_clouds", "timing"}` (metrics as
+    gamma_jax.eval.metrics.aggregate). Timing is per cloud; the network figure leaves out the first batch (jit
+    compilation), reported apart, whenever there is more than one batch. `on_estimate(sample, estimate, result)`
+    is called for every view (to keep a prediction for a figure, or write predictions out).
+    """
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    results: list[SampleResult] = []
+    network_times: list[tuple[int, float]] = []
+    clustering_s = 0.0
+    for batch in _batches(samples, batch_size):
+        estimates, network_s, cluster_s = predict_articulations(np.stack([s["points"] for s in batch]), predict_fn,
+                                                                infer_config=infer_config)
+        network_times.append((len(batch), network_s))
+        clustering_s += cluster_s
+        for sample, estimate in zip(batch, estimates):
+            result = evaluate_sample(estimate, sample, iou_threshold=iou_threshold)
+            results.append(result)
+            if on_estimate is not None:
+                on_estimate(sample, estimate, result)
+    summary = aggregate(results)
+    return {**summary, "n_clouds": len(results), "timing": _timing(network_times, clustering_s, len(results))}
+
+
+def _timing(network_times: Sequence[tuple[int, float]], clustering_s: float, num_clouds: int) -> dict:
+    warm = network_times[1:] if len(network_times) > 1 else network_times
+    warm_clouds = sum(count for count, _ in warm)
+    return {
+        "network_s_per_cloud": sum(t for _, t in warm) / warm_clouds if warm_clouds else None,
+        "network_first_batch_s": network_times[0][1] if network_times else None,
+        "network_s_total": float(sum(t for _, t in network_times)),
+        "clustering_s_per_cloud": clustering_s / num_clouds if num_clouds else None,
+        "clustering_s_total": float(clustering_s),
+        "num_batches": len(network_times),
+    }

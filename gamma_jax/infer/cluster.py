@@ -1,0 +1,214 @@
+"""Per-point network outputs -> ArticulationEstimate: DBSCAN grouping of moving points, then per-cluster voting.
+
+GAMMA's inference (authors' code): points predicted moving (argmax class != 0) are grouped, per predicted class, by
+DBSCAN on the 6-D feature `[p + v, p + o]` (each point's foot on its joint axis and its part's centroid), computed in
+the authors' normalised frame (bbox centre, largest extent; eps 0.1, min_samples 100 for 10000 points). Per cluster:
+joint type by vote, axis = normalised median of the predicted directions d, origin = median of p + v.
+
+Here `min_samples` scales with the cloud size (a fraction of N, with a floor), so 2048-point clouds cluster like
+10000-point ones. Options beyond the authors', chosen by `InferConfig`:
+- `axis_estimator="principal"`: the principal eigenvector of the mean outer product of the normalised d (blind to
+  sign flips), refined on the points within `trim_deg` of it, oriented by the majority of the inliers' signs.
+  Robust to sign-flipped and off-axis predictions, where the coordinate-wise median is pulled off the axis.
+- `origin_estimator="orthogonal_median"`: the median of p + v after removing its component along the axis, so the
+  spread of the feet along the axis (a door's height) does not leak into the perpendicular coordinates.
+- `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
+  classes stays one part).
+Whatever the estimator, the returned origin is the point of the estimated axis line nearest the cluster's centroid.
+
+Confidence of a part = mean softmax probability of its voted class over its points x a size term
+`min(1, M / (full_size_fraction * N))` (M points in the part, N in the cloud): a small fragment ranks below a
+well-supported part in average precision.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import numpy as np
+from sklearn.cluster import DBSCAN
+
+from gamma_jax.data.normalize import cloud_frame
+from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
+from gamma_jax.kinematics import PRISMATIC, REVOLUTE
+
+AXIS_ESTIMATORS = ("median", "principal")
+ORIGIN_ESTIMATORS = ("median", "orthogonal_median")
+
+
+@dataclasses.dataclass(frozen=True)
+class InferConfig:
+    """Knobs of the clustering and voting. Defaults are the authors' (eps, min_samples 100 of 10000 points)."""
+
+    eps: float = 0.1  # DBSCAN radius in normalised units
+    min_samples_fraction: float = 0.01  # min_samples = max(min_samples_floor, round(fraction * N))
+    min_samples_floor: int = 5
+    per_class: bool = True  # authors: DBSCAN separately within each predicted moving class
+    axis_estimator: str = "median"  # "median" (authors) | "principal"
+    trim_deg: float = 30.0  # principal estimator: inliers within this (folded) angle of the first estimate
+    origin_estimator: str = "median"  # "median" (authors) | "orthogonal_median"
+    full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
+
+    def __post_init__(self):
+        if self.axis_estimator not in AXIS_ESTIMATORS:
+            raise ValueError(f"axis_estimator {self.axis_estimator!r}: expected one of {AXIS_ESTIMATORS}")
+        if self.origin_estimator not in ORIGIN_ESTIMATORS:
+            raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
+        if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0:
+            raise ValueError(f"invalid InferConfig {self}")
+
+    def min_samples(self, num_points: int) -> int:
+        return max(int(self.min_samples_floor), int(round(self.min_samples_fraction * num_points)))
+
+
+def robust_config() -> InferConfig:
+    """The authors' clustering with the robust axis and origin estimators."""
+    return InferConfig(axis_estimator="principal", origin_estimator="orthogonal_median")
+
+
+def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(norm > eps, v / np.maximum(norm, eps), 0.0)
+
+
+def softmax(logits: np.ndarray) -> np.ndarray:
+    shifted = logits - np.max(logits, axis=-1, keepdims=True)
+    weights = np.exp(shifted)
+    return weights / np.sum(weights, axis=-1, keepdims=True)
+
+
+def median_axis(directions: np.ndarray) -> np.ndarray:
+    """Authors' axis: the coordinate-wise median of d, normalised (falls back to `principal_axis` if it is ~0)."""
+    axis = _unit(np.median(directions, axis=0))
+    return axis if np.any(axis) else principal_axis(directions)
+
+
+def _top_eigenvector(unit: np.ndarray) -> np.ndarray:
+    return np.linalg.eigh(unit.T @ unit)[1][:, -1]
+
+
+def principal_axis(directions: np.ndarray, trim_deg: float = 30.0) -> np.ndarray:
+    """Sign-blind robust axis: top eigenvector of mean(d d^T) over unit d, refined once on the points within
+    `trim_deg` (folded) of it, oriented by the majority sign of the inliers' d . axis."""
+    unit = _unit(directions)
+    unit = unit[np.any(unit != 0.0, axis=-1)]
+    if len(unit) == 0:
+        return np.zeros(3)
+    axis = _top_eigenvector(unit)
+    inliers = unit
+    for _ in range(2):
+        keep = np.abs(unit @ axis) >= np.cos(np.radians(trim_deg))
+        if keep.sum() < 3:
+            break
+        inliers = unit[keep]
+        axis = _top_eigenvector(inliers)
+    dots = inliers @ axis
+    votes = np.sum(dots > 0) - np.sum(dots < 0)
+    sign = np.sign(votes) if votes != 0 else (np.sign(dots.sum()) or 1.0)
+    return sign * axis
+
+
+def estimate_axis(directions: np.ndarray, config: InferConfig) -> np.ndarray:
+    if config.axis_estimator == "principal":
+        return principal_axis(directions, config.trim_deg)
+    return median_axis(directions)
+
+
+def estimate_origin(feet: np.ndarray, axis: np.ndarray, centroid: np.ndarray, config: InferConfig) -> np.ndarray:
+    """A point on the axis line from the predicted feet p + v (M, 3); returned as the line's point nearest
+    `centroid` (the part's centre), which does not change the line but makes the origin sit beside the part."""
+    if config.origin_estimator == "orthogonal_median":
+        along = (feet - centroid) @ axis
+        point = np.median(feet - along[:, None] * axis, axis=0)
+    else:
+        point = np.median(feet, axis=0)
+    return point + np.dot(centroid - point, axis) * axis
+
+
+def _as_rows(name: str, value, n: int | None, width: int | None = 3) -> np.ndarray:
+    """`value` as a float (n, width) array (an empty input of any shape counts as (0, width)); else ValueError."""
+    value = np.asarray(value, np.float64)
+    if value.size == 0 and n in (None, 0):
+        value = value.reshape(0, width or 0)
+    if value.ndim != 2 or (n is not None and value.shape[0] != n) or (width is not None and value.shape[1] != width):
+        raise ValueError(f"{name} has shape {value.shape}; expected ({'N' if n is None else n}, {width or 'F'})")
+    return value
+
+
+def _make_part(indices, joint_type, points, probs, point_class, offset, projection, direction, features, config):
+    n = len(points)
+    centroid = np.median(points[indices] + offset[indices], axis=0)
+    axis = estimate_axis(direction[indices], config)
+    origin = estimate_origin(points[indices] + projection[indices], axis, centroid, config)
+    size_term = min(1.0, len(indices) / (config.full_size_fraction * n))
+    return PartEstimate(
+        joint_type=int(joint_type),
+        axis=axis,
+        origin=origin,
+        point_indices=np.asarray(indices, np.int64),
+        confidence=float(np.clip(np.mean(probs[indices, joint_type]) * size_term, 0.0, 1.0)),
+        type_vote=float(np.mean(point_class[indices] == joint_type)),
+        feature=None if features is None else np.mean(features[indices], axis=0),
+    )
+
+
+def estimate_articulation(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
+                          point_features=None) -> ArticulationEstimate:
+    """Parts of one cloud from per-point outputs, all (N, 3) in metres (camera frame); `seg_logits` unnormalised
+    (softmax taken here); optional `point_features` (N, F) are averaged per part. Parts come ordered by confidence.
+    Never raises on degenerate clouds: empty cloud, nothing moving or no DBSCAN cluster give an empty estimate
+    whose `message` says why. Raises ValueError on mismatched shapes."""
+    points = _as_rows("points", points, None)
+    n = len(points)
+    seg_logits, offset, projection, direction = (_as_rows(name, value, n) for name, value in (
+        ("seg_logits", seg_logits), ("offset", offset), ("projection", projection), ("direction", direction)))
+    features = None if point_features is None else _as_rows("point_features", point_features, n, None)
+    if n == 0:
+        return empty_estimate(np.zeros(0, np.int64), "empty cloud: no points")
+    finite = np.all(np.isfinite(np.concatenate([points, seg_logits, offset, projection, direction], axis=1)), axis=1)
+    point_class = np.argmax(np.where(np.isfinite(seg_logits), seg_logits, -np.inf), axis=1)
+    point_class = np.where(np.isfinite(seg_logits).any(axis=1), point_class, 0)
+    probs = softmax(np.where(finite[:, None], seg_logits, 0.0))
+    moving = finite & (point_class != 0)
+    if not moving.any():
+        return empty_estimate(point_class, f"no moving points: all {n} points were predicted static"
+                              + ("" if finite.all() else f" or had non-finite outputs ({np.sum(~finite)})"))
+    centre, scale = (np.asarray(x, np.float64) for x in cloud_frame(points[finite]))
+    feature6 = np.concatenate([points + projection - centre, points + offset - centre], axis=1) / scale
+    min_samples = config.min_samples(n)
+    groups = [np.flatnonzero(moving & (point_class == c)) for c in (REVOLUTE, PRISMATIC)] if config.per_class \
+        else [np.flatnonzero(moving)]
+    parts = []
+    for group in groups:
+        if len(group) < min_samples:
+            continue
+        labels = DBSCAN(eps=config.eps, min_samples=min_samples).fit_predict(feature6[group])
+        for label in np.unique(labels[labels >= 0]):
+            indices = group[labels == label]
+            votes = np.bincount(point_class[indices], minlength=3)[1:]
+            joint_type = REVOLUTE if votes[0] >= votes[1] else PRISMATIC
+            parts.append(_make_part(indices, joint_type, points, probs, point_class, offset, projection, direction,
+                                    features, config))
+    if not parts:
+        return empty_estimate(point_class, f"no cluster: DBSCAN (eps={config.eps}, min_samples={min_samples}) found "
+                              f"none among the {int(moving.sum())} moving points of {n}")
+    parts.sort(key=lambda part: -part.confidence)
+    return ArticulationEstimate(parts=tuple(parts), point_class=point_class, message="")
+
+
+def estimate_batch(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
+                   point_features=None) -> list[ArticulationEstimate]:
+    """`estimate_articulation` for each cloud of a batch (B, N, ...) of outputs (e.g. one jitted network call);
+    clustering loops on the host. Inputs may be jax or numpy arrays, or sequences of per-cloud arrays."""
+    batch = len(points)
+    for name, value in (("seg_logits", seg_logits), ("offset", offset), ("projection", projection),
+                        ("direction", direction)) + ((("point_features", point_features),) if point_features is not
+                                                     None else ()):
+        if len(value) != batch:
+            raise ValueError(f"{name} holds {len(value)} clouds, points {batch}")
+    features: Sequence = point_features if point_features is not None else [None] * batch
+    return [estimate_articulation(np.asarray(points[b]), np.asarray(seg_logits[b]), np.asarray(offset[b]),
+                                  np.asarray(projection[b]), np.asarray(direction[b]), config=config,
+                                  point_features=None if features[b] is None else np.asarray(features[b]))
+            for b in range(batch)]

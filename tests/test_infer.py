@@ -1,0 +1,221 @@
+"""Inference: DBSCAN grouping + voting on synthetic oracle outputs of a door-and-drawer scene, degenerate clouds,
+and the robust axis estimator against the authors' median on noisy directions with outliers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gamma_jax import kinematics
+from gamma_jax.infer import (ArticulationEstimate, InferConfig, PartEstimate, estimate_articulation, estimate_batch,
+                             robust_config)
+from gamma_jax.infer.cluster import median_axis, principal_axis
+
+
+def _panel(rng, count, x, y, z):
+    """`count` points uniformly on an axis-aligned box region (a degenerate range gives a plane)."""
+    return np.stack([rng.uniform(*x, count), rng.uniform(*y, count), rng.uniform(*z, count)], axis=1)
+
+
+def synthetic_scene(num_points: int = 2048, seed: int = 0, door_angle_deg: float = 35.0, drawer_out: float = 0.15,
+                    category: str = "cabinet") -> dict:
+    """A shard-format sample in a camera frame (x right, y down, z forward): a static cabinet body, a door
+    (revolute about a vertical hinge line at its left edge, swung toward the camera) and a drawer (prismatic,
+    pulled toward the camera). Labels derived like gamma_jax.sim.labels (prismatic line through the centroid)."""
+    rng = np.random.default_rng(seed)
+    z0 = 1.2  # the cabinet's front plane
+    n_door, n_drawer = num_points // 4, num_points // 4
+    n_static = num_points - n_door - n_drawer
+    body = np.concatenate([
+        _panel(rng, n_static // 3, (-0.32, -0.31), (-0.3, 0.3), (z0, z0 + 0.5)),  # left side
+        _panel(rng, n_static // 3, (0.31, 0.32), (-0.3, 0.3), (z0, z0 + 0.5)),  # right side
+        _panel(rng, n_static - 2 * (n_static // 3), (-0.32, 0.32), (-0.32, -0.31), (z0, z0 + 0.5)),  # top
+    ])
+    hinge = np.array([-0.3, 0.0, z0])
+    door_axis = np.array([0.0, 1.0, 0.0])  # rotation about +y (down) by +angle swings the door's free edge to -z
+    door_rest = _panel(rng, n_door, (-0.3, 0.0), (-0.3, 0.3), (z0, z0 + 0.02))
+    angle = np.radians(door_angle_deg)
+    door = np.asarray(kinematics.revolute_trajectory(door_rest, door_axis, hinge, angle), np.float64)
+    assert np.mean(door[:, 2]) < z0  # increasing the joint value opens the door toward the camera (-z)
+    drawer_axis = np.array([0.0, 0.0, -1.0])
+    drawer = np.concatenate([
+        _panel(rng, n_drawer // 2, (0.02, 0.3), (0.02, 0.3), (z0, z0 + 0.01)),  # front
+        _panel(rng, n_drawer - n_drawer // 2, (0.02, 0.3), (0.02, 0.03), (z0, z0 + 0.3)),  # top rim of the box
+    ]) + drawer_out * drawer_axis
+    points = np.concatenate([body, door, drawer])
+    instance = np.concatenate([np.zeros(len(body), int), np.ones(n_door, int), np.full(n_drawer, 2)])
+    part_type = np.array([kinematics.REVOLUTE, kinematics.PRISMATIC])
+    part_axis = np.stack([door_axis, drawer_axis])
+    drawer_centroid = drawer.mean(axis=0)
+    part_origin = np.stack([hinge, drawer_centroid])
+    offset = np.zeros_like(points)
+    projection = np.zeros_like(points)
+    direction = np.zeros_like(points)
+    for k in (1, 2):
+        mask = instance == k
+        offset[mask] = points[mask].mean(axis=0) - points[mask]
+        projection[mask] = np.asarray(kinematics.point_to_axis_projection(points[mask], part_axis[k - 1],
+                                                                          part_origin[k - 1]))
+        direction[mask] = part_axis[k - 1]
+    cls = np.where(instance == 0, 0, part_type[np.maximum(instance - 1, 0)])
+    rest = np.concatenate([body, door_rest, drawer - drawer_out * drawer_axis])
+    return {
+        "points": points.astype(np.float32), "cls": cls.astype(np.int8), "instance": instance.astype(np.int8),
+        "offset": offset.astype(np.float32), "projection": projection.astype(np.float32),
+        "direction": direction.astype(np.float32), "part_type": part_type.astype(np.int8),
+        "part_axis": part_axis.astype(np.float32), "part_origin": part_origin.astype(np.float32),
+        "diagonal": np.float64(np.linalg.norm(rest.max(0) - rest.min(0))), "category": np.array(category),
+        "object": np.array(f"{category}_synthetic_{seed}"),
+    }
+
+
+def noisy_outputs(sample: dict, seed: int = 1, length_noise: float = 0.005, direction_noise: float = 0.05,
+                  logit: float = 4.0):
+    """Oracle outputs from the labels, plus Gaussian noise: (seg_logits, offset, projection, direction)."""
+    rng = np.random.default_rng(seed)
+    n = len(sample["points"])
+    logits = logit * np.eye(3)[sample["cls"].astype(int)] + rng.normal(0.0, 0.3, (n, 3))
+    moving = (sample["cls"] != 0)[:, None]
+    noise = lambda scale: rng.normal(0.0, scale, (n, 3)) * moving
+    return (logits, sample["offset"] + noise(length_noise), sample["projection"] + noise(length_noise),
+            sample["direction"] + noise(direction_noise))
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return synthetic_scene()
+
+
+@pytest.mark.parametrize("config", [InferConfig(), robust_config(), InferConfig(per_class=False)],
+                         ids=["authors", "robust", "joint-clustering"])
+def test_noisy_oracle_finds_door_and_drawer(scene, config):
+    estimate = estimate_articulation(scene["points"], *noisy_outputs(scene), config=config)
+    assert estimate.message == ""
+    assert len(estimate.parts) == 2
+    by_type = {part.joint_type: part for part in estimate.parts}
+    assert set(by_type) == {kinematics.REVOLUTE, kinematics.PRISMATIC}
+    for k, joint_type in ((0, kinematics.REVOLUTE), (1, kinematics.PRISMATIC)):
+        part = by_type[joint_type]
+        true_indices = np.flatnonzero(scene["instance"] == k + 1)
+        assert np.array_equal(np.sort(part.point_indices), true_indices)
+        assert abs(np.linalg.norm(part.axis) - 1.0) < 1e-9
+        assert float(kinematics.axis_angle_error_unfolded_deg(part.axis, scene["part_axis"][k])) < 3.0
+        assert part.type_vote == 1.0 and 0.9 < part.confidence <= 1.0
+    door = by_type[kinematics.REVOLUTE]
+    assert float(kinematics.line_distance(door.origin, door.axis, scene["part_origin"][0],
+                                          scene["part_axis"][0])) < 0.01
+    # the origin is returned as the axis line's point beside the part (nearest its centroid)
+    door_centre = scene["points"][scene["instance"] == 1].mean(axis=0)
+    assert abs(door.origin[1] - door_centre[1]) < 0.02
+    assert np.array_equal(estimate.point_class, scene["cls"])
+
+
+def test_clusters_two_doors_of_the_same_class_apart():
+    """A second door mirrored across x = 0 (a double-door cabinet): same class, its own cluster."""
+    left = synthetic_scene(seed=3)
+    mirror = np.array([-1.0, 1.0, 1.0], np.float32)
+    door = left["instance"] == 1
+    sample = {
+        "points": np.concatenate([left["points"], left["points"][door] * mirror]),
+        "cls": np.concatenate([left["cls"], left["cls"][door]]),
+        "offset": np.concatenate([left["offset"], left["offset"][door] * mirror]),
+        "projection": np.concatenate([left["projection"], left["projection"][door] * mirror]),
+        "direction": np.concatenate([left["direction"], left["direction"][door] * mirror]),
+    }
+    logits = 5.0 * np.eye(3)[sample["cls"].astype(int)]
+    estimate = estimate_articulation(sample["points"], logits, sample["offset"], sample["projection"],
+                                     sample["direction"])
+    assert sorted(part.joint_type for part in estimate.parts) == [1, 1, 2]
+
+
+def test_point_features_are_averaged_per_part(scene):
+    features = np.stack([scene["instance"].astype(float), np.ones(len(scene["points"]))], axis=1)
+    estimate = estimate_articulation(scene["points"], *noisy_outputs(scene), point_features=features)
+    for part in estimate.parts:
+        expected = 1.0 if part.joint_type == kinematics.REVOLUTE else 2.0
+        np.testing.assert_allclose(part.feature, [expected, 1.0])
+
+
+def test_no_moving_points_gives_empty_estimate_with_message(scene):
+    logits, offset, projection, direction = noisy_outputs(scene)
+    static_logits = np.tile([5.0, 0.0, 0.0], (len(logits), 1))
+    estimate = estimate_articulation(scene["points"], static_logits, offset, projection, direction)
+    assert estimate.is_empty and "no moving points" in estimate.message
+    assert estimate.point_class.shape == (len(logits),) and not estimate.point_class.any()
+
+
+def test_empty_cloud_gives_empty_estimate():
+    empty = np.zeros((0, 3))
+    estimate = estimate_articulation(empty, empty, empty, empty, empty)
+    assert estimate.is_empty and "empty cloud" in estimate.message and estimate.num_points == 0
+    assert estimate_articulation([], [], [], [], []).is_empty
+
+
+def test_scattered_moving_points_give_no_cluster():
+    rng = np.random.default_rng(5)
+    n = 2048
+    points = rng.uniform(-1.0, 1.0, (n, 3))
+    logits = np.tile([0.0, 5.0, 0.0], (n, 1))
+    # features p + v, p + o spread uniformly over a 6-D box of side ~4 in normalised units: no dense core
+    offset, projection = rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, (n, 3))
+    estimate = estimate_articulation(points, logits, offset, projection, rng.normal(size=(n, 3)))
+    assert estimate.is_empty and "DBSCAN" in estimate.message
+
+
+def test_too_few_moving_points_and_bad_shapes(scene):
+    logits, offset, projection, direction = noisy_outputs(scene)
+    few = np.tile([5.0, 0.0, 0.0], (len(logits), 1))
+    few[:3] = [0.0, 5.0, 0.0]
+    assert estimate_articulation(scene["points"], few, offset, projection, direction).is_empty
+    with pytest.raises(ValueError, match="offset"):
+        estimate_articulation(scene["points"], logits, offset[:10], projection, direction)
+
+
+def test_min_samples_scales_with_cloud_size():
+    config = InferConfig()
+    assert config.min_samples(10000) == 100
+    assert config.min_samples(2048) == 20
+    assert config.min_samples(100) == config.min_samples_floor
+    with pytest.raises(ValueError):
+        InferConfig(axis_estimator="mean")
+
+
+def test_estimate_batch_and_json_round_trip(scene):
+    outputs = noisy_outputs(scene)
+    batch = [np.stack([scene["points"]] * 2)] + [np.stack([o, o]) for o in outputs]
+    estimates = estimate_batch(*batch)
+    assert len(estimates) == 2 and all(len(e.parts) == 2 for e in estimates)
+    restored = ArticulationEstimate.from_json(estimates[0].to_json())
+    assert json.loads(restored.to_json()) == json.loads(estimates[0].to_json())
+    assert isinstance(restored.parts[0], PartEstimate)
+    np.testing.assert_allclose(restored.parts[0].axis, estimates[0].parts[0].axis)
+    np.testing.assert_array_equal(restored.instance_labels(), estimates[0].instance_labels())
+    empty = ArticulationEstimate.from_json(estimate_articulation(np.zeros((0, 3)), *[np.zeros((0, 3))] * 4).to_json())
+    assert empty.is_empty and empty.message
+
+
+def _noisy_directions(rng, axis, count=400):
+    """Inliers: axis + N(0, 0.25) per component, a quarter sign-flipped; 25% outliers along a wrong direction."""
+    inliers = axis + rng.normal(0.0, 0.25, (count, 3))
+    inliers[: count // 4] *= -1.0
+    wrong = np.array([1.0, 0.0, 0.0])
+    outliers = wrong + rng.normal(0.0, 0.1, (count // 3, 3))
+    return np.concatenate([inliers, outliers])
+
+
+def test_principal_axis_beats_median_on_noisy_directions_with_outliers():
+    rng = np.random.default_rng(11)
+    errors = {"median": [], "principal": []}
+    signs_right = 0
+    for _ in range(20):
+        axis = np.array([0.0, np.cos(0.3), np.sin(0.3)])
+        directions = _noisy_directions(rng, axis)
+        errors["median"].append(float(kinematics.axis_angle_error_deg(median_axis(directions), axis)))
+        estimate = principal_axis(directions)
+        errors["principal"].append(float(kinematics.axis_angle_error_deg(estimate, axis)))
+        signs_right += float(kinematics.axis_angle_error_unfolded_deg(estimate, axis)) < 90.0
+    assert np.mean(errors["principal"]) < 3.0
+    assert np.mean(errors["principal"]) < 0.3 * np.mean(errors["median"])
+    assert signs_right == 20
