@@ -9,12 +9,14 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
 10000-point ones. Options beyond the authors', chosen by `InferConfig`:
 - `axis_estimator="principal"`: the principal eigenvector of the mean outer product of the normalised d (blind to
   sign flips), refined on the points within `trim_deg` of it, oriented by the majority of the inliers' signs.
-  Robust to sign-flipped and off-axis predictions, where the coordinate-wise median is pulled off the axis.
+  Robust to sign-flipped and off-axis predictions, where the coordinate-wise median is pulled off the axis; on
+  plain Gaussian noise without outliers it is a little less accurate than the median (the trim drops inliers).
 - `origin_estimator="orthogonal_median"`: the median of p + v after removing its component along the axis, so the
   spread of the feet along the axis (a door's height) does not leak into the perpendicular coordinates.
 - `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
   classes stays one part).
-Whatever the estimator, the returned origin is the point of the estimated axis line nearest the cluster's centroid.
+Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
+centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
 Confidence of a part = mean softmax probability of its voted class over its points x a size term
 `min(1, M / (full_size_fraction * N))` (M points in the part, N in the cloud): a small fragment ranks below a
@@ -24,8 +26,6 @@ well-supported part in average precision.
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
-
 import numpy as np
 from sklearn.cluster import DBSCAN
 
@@ -200,15 +200,16 @@ def estimate_articulation(points, seg_logits, offset, projection, direction, *, 
 def estimate_batch(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
                    point_features=None) -> list[ArticulationEstimate]:
     """`estimate_articulation` for each cloud of a batch (B, N, ...) of outputs (e.g. one jitted network call);
-    clustering loops on the host. Inputs may be jax or numpy arrays, or sequences of per-cloud arrays."""
-    batch = len(points)
-    for name, value in (("seg_logits", seg_logits), ("offset", offset), ("projection", projection),
-                        ("direction", direction)) + ((("point_features", point_features),) if point_features is not
-                                                     None else ()):
-        if len(value) != batch:
-            raise ValueError(f"{name} holds {len(value)} clouds, points {batch}")
-    features: Sequence = point_features if point_features is not None else [None] * batch
-    return [estimate_articulation(np.asarray(points[b]), np.asarray(seg_logits[b]), np.asarray(offset[b]),
-                                  np.asarray(projection[b]), np.asarray(direction[b]), config=config,
-                                  point_features=None if features[b] is None else np.asarray(features[b]))
-            for b in range(batch)]
+    clustering loops on the host. Inputs may be jax or numpy arrays of equal-sized clouds."""
+    outputs = {"seg_logits": seg_logits, "offset": offset, "projection": projection, "direction": direction}
+    if point_features is not None:
+        outputs["point_features"] = point_features
+    points = np.asarray(points)  # one device-to-host copy of the whole batch, not one per cloud
+    outputs = {name: np.asarray(value) for name, value in outputs.items()}
+    for name, value in outputs.items():
+        if len(value) != len(points):
+            raise ValueError(f"{name} holds {len(value)} clouds, points {len(points)}")
+    return [estimate_articulation(points[b], outputs["seg_logits"][b], outputs["offset"][b],
+                                  outputs["projection"][b], outputs["direction"][b], config=config,
+                                  point_features=outputs["point_features"][b] if point_features is not None else None)
+            for b in range(len(points))]
