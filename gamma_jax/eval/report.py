@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import subprocess
 from pathlib import Path
 from typing import Mapping
 
@@ -20,6 +19,7 @@ from scipy.optimize import linear_sum_assignment
 
 from gamma_jax.eval.metrics import average_metrics, iou_matrix, true_parts
 from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.provenance import device_description, git_commit
 
 # GAMMA's Table I (DESIGN.md): AP75 %, type accuracy %, axis error deg, origin error "cm" (normalised objects).
 PAPER_GAMMA = {
@@ -37,25 +37,6 @@ PAPER_KEYS = ("ap75", "type_acc", "axis_err_deg", "origin_err_norm")
 COLUMNS = (("ap75", "AP75 %"), ("matched_iou75", "matched IoU>0.75 %"), ("type_acc", "type acc %"),
            ("axis_err_deg", "axis err deg"), ("sign_acc", "sign acc %"), ("origin_err_cm", "origin err cm (as sim.)"),
            ("origin_err_norm", "origin err (paper conv.)"), ("n_samples", "views"), ("n_parts", "parts"))
-
-
-def git_commit(repo: str | Path | None = None) -> str:
-    """`git rev-parse HEAD` of the checkout (+'+dirty' with uncommitted tracked changes), or 'unknown'."""
-    cwd = Path(repo) if repo is not None else Path(__file__).resolve().parents[2]
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
-                               capture_output=True, text=True, check=True)
-        return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def device_description() -> str:
-    import jax
-
-    devices = jax.devices()
-    return f"{len(devices)} x {devices[0].device_kind} ({devices[0].platform})"
 
 
 def _jsonable(value):
