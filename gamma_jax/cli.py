@@ -116,6 +116,73 @@ def cmd_data_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sensor(name: str):
+    from gamma_jax.data.augment import SensorConfig
+
+    return SensorConfig.realistic() if name == "realistic" else SensorConfig.off()
+
+
+def _infer_config(name: str):
+    from gamma_jax.infer.cluster import InferConfig, robust_config
+
+    return robust_config() if name == "robust" else InferConfig()
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    """Articulation estimates of the clouds in a render/shard file (or a plain .npz / .npy of points)."""
+    import numpy as np
+
+    from gamma_jax.infer.predict import load_predictor, predict
+
+    path = Path(args.cloud)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            points = data["points"] if hasattr(data, "files") else data
+            points = np.asarray(points)
+    except (OSError, ValueError, KeyError) as err:
+        raise ValueError(f"{path}: not a cloud file with a 'points' array ({err})") from None
+    clouds = points[None] if points.ndim == 2 else points
+    samples = range(len(clouds)) if args.sample is None else [args.sample]
+    if args.sample is not None and not 0 <= args.sample < len(clouds):
+        raise ValueError(f"{path}: --sample {args.sample} out of range (the file holds {len(clouds)} clouds)")
+    predictor = load_predictor(args.checkpoint)
+    estimates = [predict(clouds[i], predictor, _infer_config(args.infer)).to_dict() for i in samples]
+    out = {"cloud": str(path), "checkpoint": predictor.source, "samples": list(samples), "estimates": estimates}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=1))
+    print(json.dumps({"out": args.out, "parts": [len(e["parts"]) for e in estimates]}))
+    return 0
+
+
+def cmd_eval_modeling(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from gamma_jax.data.config import get_config
+    from gamma_jax.eval.benchmark import run_on_folders
+    from gamma_jax.infer.predict import load_predictor
+
+    render = get_config(args.config).render
+    render = render if args.backend is None else dataclasses.replace(render, backend=args.backend)
+    results = run_on_folders(args.objects, load_predictor(args.checkpoint), args.out, states=args.states,
+                             views=args.views, seed=args.seed, render=render, sensor=_sensor(args.sensor),
+                             infer_config=_infer_config(args.infer), cache_dir=args.cache_dir)
+    print(json.dumps({"out": args.out, "average": results["average"]}, indent=1, default=float))
+    return 0
+
+
+def cmd_eval_table1(args: argparse.Namespace) -> int:
+    from gamma_jax.data.augment import SensorConfig
+    from gamma_jax.data.config import get_config
+    from gamma_jax.eval.benchmark import run_table_one
+    from gamma_jax.infer.predict import load_predictor
+
+    sensors = [("clean", SensorConfig.off())] + ([("realistic", SensorConfig.realistic())] if args.robustness else [])
+    results = run_table_one(get_config(args.config), load_predictor(args.checkpoint), args.out, limit=args.limit,
+                            sensors=sensors, infer_config=_infer_config(args.infer), seed=args.seed)
+    print(json.dumps({k: v["average"] for k, v in results.items()}, indent=1, default=float))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gamma_jax.objects.types import ALL_CATEGORIES
 
@@ -177,6 +244,39 @@ def build_parser() -> argparse.ArgumentParser:
     dshow.add_argument("--sample", type=int, default=0)
     dshow.add_argument("--out", required=True)
     dshow.set_defaults(func=cmd_data_show)
+
+    pred = sub.add_parser("predict", help="articulation estimates of clouds (render/shard .npz) -> PRED.json")
+    pred.add_argument("cloud")
+    pred.add_argument("--checkpoint", default=None, help="default: the shipped assets/checkpoints/gamma_gpu")
+    pred.add_argument("--sample", type=int, default=None, help="only this cloud of the file")
+    pred.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    pred.add_argument("--out", required=True)
+    pred.set_defaults(func=cmd_predict)
+
+    evaluate = sub.add_parser("eval", help="benchmarks")
+    eval_sub = evaluate.add_subparsers(dest="eval_command", required=True)
+    emod = eval_sub.add_parser("modeling", help="modeling benchmark on object folders -> FILE.json + .md + PNGs")
+    emod.add_argument("--objects", nargs="+", required=True)
+    emod.add_argument("--states", type=int, default=4)
+    emod.add_argument("--views", type=int, default=2)
+    emod.add_argument("--seed", type=int, default=0)
+    emod.add_argument("--config", choices=("cpu", "gpu"), default="gpu", help="render preset (size, points)")
+    emod.add_argument("--backend", choices=("mjx", "native", "polytope"), default=None)
+    emod.add_argument("--sensor", choices=("off", "realistic"), default="off")
+    emod.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    emod.add_argument("--checkpoint", default=None)
+    emod.add_argument("--cache-dir", default=None)
+    emod.add_argument("--out", required=True)
+    emod.set_defaults(func=cmd_eval_modeling)
+    etab = eval_sub.add_parser("table1", help="Table I on the unseen-instances / unseen-categories splits")
+    etab.add_argument("--config", choices=("cpu", "gpu"), default="gpu", help="data preset")
+    etab.add_argument("--limit", type=int, default=None, help="first LIMIT objects of each split")
+    etab.add_argument("--robustness", action="store_true", help="also under the sensor-realism switch")
+    etab.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    etab.add_argument("--seed", type=int, default=0)
+    etab.add_argument("--checkpoint", default=None)
+    etab.add_argument("--out", required=True)
+    etab.set_defaults(func=cmd_eval_table1)
 
     demo = sub.add_parser("demo", help="end-to-end demo on an embedded default object")
     demo.add_argument("--category", default="cabinet", choices=ALL_CATEGORIES)

@@ -14,13 +14,14 @@ from __future__ import annotations
 import hashlib
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
 from gamma_jax.eval.metrics import IOU_THRESHOLD, SampleResult, aggregate, evaluate_sample
-from gamma_jax.infer.cluster import InferConfig, estimate_batch
+from gamma_jax.infer.cluster import InferConfig, estimate_articulation, estimate_batch
 from gamma_jax.infer.estimate import ArticulationEstimate
 
 OUTPUT_KEYS = ("seg_logits", "offset", "projection", "direction", "point_features")
@@ -93,16 +94,25 @@ def oracle_predict_fn(samples: Iterable[Mapping], logit: float = 10.0) -> Predic
     return predict
 
 
-def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: InferConfig = InferConfig()
-                          ) -> tuple[list[ArticulationEstimate], float, float]:
-    """(estimates, network seconds, clustering seconds) for a batch of clouds (B, N, 3) in metres."""
+def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: InferConfig = InferConfig(),
+                          workers: int = 1) -> tuple[list[ArticulationEstimate], float, float]:
+    """(estimates, network seconds, clustering seconds) for a batch of clouds (B, N, 3) in metres; `workers` > 1
+    clusters the clouds in that many threads (DBSCAN's neighbour search and inner loop run without the GIL)."""
     points_batch = np.asarray(points_batch, np.float32)
     start = time.perf_counter()
     outputs = unpack_outputs(predict_fn(points_batch))  # np.asarray waits for the device
     network_s = time.perf_counter() - start
     start = time.perf_counter()
-    estimates = estimate_batch(points_batch, outputs["seg_logits"], outputs["offset"], outputs["projection"],
-                               outputs["direction"], config=infer_config, point_features=outputs["point_features"])
+    if workers > 1:
+        features = outputs["point_features"]
+        one = lambda i: estimate_articulation(points_batch[i], outputs["seg_logits"][i], outputs["offset"][i],
+                                              outputs["projection"][i], outputs["direction"][i], config=infer_config,
+                                              point_features=None if features is None else features[i])
+        with ThreadPoolExecutor(workers) as pool:
+            estimates = list(pool.map(one, range(len(points_batch))))
+    else:
+        estimates = estimate_batch(points_batch, outputs["seg_logits"], outputs["offset"], outputs["projection"],
+                                   outputs["direction"], config=infer_config, point_features=outputs["point_features"])
     return estimates, network_s, time.perf_counter() - start
 
 
@@ -120,7 +130,7 @@ def _batches(samples: Iterable[Mapping], batch_size: int) -> Iterator[list[Mappi
 
 def evaluate_modeling(samples: Iterable[Mapping], predict_fn: PredictFn, *, infer_config: InferConfig = InferConfig(),
                       batch_size: int = 16, iou_threshold: float = IOU_THRESHOLD,
-                      on_estimate: EstimateCallback | None = None) -> dict:
+                      on_estimate: EstimateCallback | None = None, workers: int = 1) -> dict:
     """Score `predict_fn` + clustering on labelled views (shard keys plus 'category', 'diagonal', 'object').
 
     Returns `{"per_category": {category: metrics}, "average": metrics, "n_clouds", "timing"}` (metrics as
@@ -135,7 +145,7 @@ def evaluate_modeling(samples: Iterable[Mapping], predict_fn: PredictFn, *, infe
     clustering_s = 0.0
     for batch in _batches(samples, batch_size):
         estimates, network_s, cluster_s = predict_articulations(np.stack([s["points"] for s in batch]), predict_fn,
-                                                                infer_config=infer_config)
+                                                                infer_config=infer_config, workers=workers)
         network_times.append((len(batch), network_s))
         clustering_s += cluster_s
         for sample, estimate in zip(batch, estimates):

@@ -1,0 +1,114 @@
+"""The modeling benchmark glue: object folders -> labelled views -> predictor/oracle -> JSON, markdown, PNGs; the
+checkpoint-backed predictor and the `predict` / `eval modeling` commands."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from gamma_jax.cli import main
+from gamma_jax.data.augment import SensorConfig
+from gamma_jax.data.config import cpu_config
+from gamma_jax.eval.benchmark import evaluate_and_report, folder_samples, with_sensor
+from gamma_jax.eval.modeling import evaluate_modeling, oracle_predict_fn
+from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.infer.predict import load_predictor, predict
+from gamma_jax.model.config import get_config as get_net_config
+from gamma_jax.model.network import init_model
+from gamma_jax.objects.procedural import generate_folders
+from gamma_jax.sim.camera import Intrinsics
+from gamma_jax.training.checkpoint import save_inference_checkpoint
+
+RENDER = dataclasses.replace(cpu_config().render, intrinsics=Intrinsics(96, 96))  # 2048 points, native
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    root = tmp_path_factory.mktemp("objects")
+    return generate_folders("microwave", 1, 3, root) + generate_folders("table", 1, 4, root)
+
+
+@pytest.fixture(scope="module")
+def samples(folders):
+    return folder_samples(folders, states=2, views=1, seed=0, render=RENDER)
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    """An untrained cpu network exported like a trained one (the predictor path, not its accuracy, is tested)."""
+    config = get_net_config("cpu")
+    folder = tmp_path_factory.mktemp("ckpt") / "untrained"
+    save_inference_checkpoint(folder, config, init_model(config, jax.random.key(0)), {"note": "untrained"})
+    return folder
+
+
+def test_folder_samples_carry_labels_and_metadata(samples):
+    assert len(samples) == 4
+    assert {s["category"] for s in samples} == {"microwave", "table"}
+    for sample in samples:
+        assert sample["points"].shape == (2048, 3) and sample["diagonal"] > 0.3
+        assert (sample["cls"] > 0).any()
+
+
+def test_oracle_report_is_perfect_and_parallel_clustering_agrees(samples, tmp_path):
+    results = evaluate_and_report(samples, oracle_predict_fn(samples), tmp_path / "oracle.json", config={"t": 1},
+                                  seed=0, workers=2)
+    serial = evaluate_modeling(samples, oracle_predict_fn(samples), workers=1)
+    assert results["per_category"] == serial["per_category"]
+    for category, metrics in results["per_category"].items():
+        assert metrics["type_acc"] == 100.0 and metrics["axis_err_deg"] < 1e-3, category
+    record = json.loads((tmp_path / "oracle.json").read_text())
+    assert record["seed"] == 0 and record["commit"] and "infer" in record["config"]
+    assert "microwave" in (tmp_path / "oracle.md").read_text()
+    assert sorted(p.name for p in (tmp_path / "oracle").glob("*.png")) == ["microwave_0.png", "microwave_1.png",
+                                                                           "table_0.png", "table_1.png"]
+
+
+def test_sensor_switch(samples):
+    assert with_sensor(samples, SensorConfig.off(), 0) is samples
+    noisy = with_sensor(samples, SensorConfig.realistic(), 0)
+    for clean, dirty in zip(samples, noisy):
+        assert dirty["points"].shape == clean["points"].shape
+        assert not np.array_equal(dirty["points"], clean["points"])
+        assert 0.0 < np.median(np.linalg.norm(dirty["points"] - clean["points"], axis=-1)) < 0.05
+
+
+def test_predictor_from_checkpoint(samples, checkpoint):
+    predictor = load_predictor(checkpoint)
+    outputs = predictor(np.stack([samples[0]["points"], samples[1]["points"]]))
+    assert outputs["seg_logits"].shape == (2, 2048, 3) and outputs["offset"].shape == (2, 2048, 3)
+    single = predictor(samples[0]["points"])
+    np.testing.assert_allclose(single["offset"], outputs["offset"][0], atol=1e-5)
+    # lengths come back in metres: scaling the cloud scales the predicted offsets (the network sees the same input)
+    scaled = predictor(samples[0]["points"] * 2.0)
+    np.testing.assert_allclose(scaled["offset"], 2.0 * single["offset"], rtol=1e-3, atol=1e-5)
+    assert isinstance(predict(samples[0]["points"], predictor), ArticulationEstimate)
+    bad = samples[0]["points"].copy()
+    bad[5, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        predictor(bad)
+    with pytest.raises(ValueError, match="at least"):
+        predictor(samples[0]["points"][:10])
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        load_predictor(checkpoint.parent / "missing")
+
+
+def test_predict_and_eval_commands(folders, checkpoint, tmp_path, capsys):
+    cloud = tmp_path / "cloud.npz"
+    assert main(["render", str(folders[0]), "--states", "1", "--views", "1", "--config", "cpu", "--out",
+                 str(cloud)]) == 0
+    assert main(["predict", str(cloud), "--checkpoint", str(checkpoint), "--out", str(tmp_path / "p.json")]) == 0
+    pred = json.loads((tmp_path / "p.json").read_text())
+    assert pred["samples"] == [0] and len(pred["estimates"]) == 1
+    assert main(["predict", str(cloud), "--sample", "3", "--checkpoint", str(checkpoint), "--out",
+                 str(tmp_path / "q.json")]) == 2
+    assert "out of range" in capsys.readouterr().err
+    out = tmp_path / "eval" / "modeling.json"
+    assert main(["eval", "modeling", "--objects", str(folders[0]), "--states", "1", "--views", "1", "--config",
+                 "cpu", "--checkpoint", str(checkpoint), "--out", str(out)]) == 0
+    record = json.loads(out.read_text())
+    assert set(record["per_category"]) == {"microwave"} and record["n_clouds"] == 1
