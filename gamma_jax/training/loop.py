@@ -1,0 +1,176 @@
+"""The training loop: epochs of deterministic batches, periodic orbax checkpoints, resume, validation, metrics.
+
+`fit` picks up the latest checkpoint under `out_dir/checkpoints` (after checking that it was written under the same
+TrainConfig and NetConfig), so a killed run restarted with the same arguments ends with exactly the parameters of an
+uninterrupted one: batches depend only on (seed, epoch), random draws only on (seed, step). Per epoch it appends a
+JSON line to `metrics.jsonl` and redraws `curves.png`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+from tqdm import tqdm
+
+from gamma_jax.data.loader import ArticulationData, epoch_batches, eval_batches, load_dataset, steps_per_epoch
+from gamma_jax.model.config import NetConfig
+from gamma_jax.model.config import get_config as get_net_config
+from gamma_jax.model.network import ArticulationNet
+from gamma_jax.training.checkpoint import checkpoint_manager, restore_latest, run_configs, save_checkpoint
+from gamma_jax.training.config import TrainConfig
+from gamma_jax.training.plot import plot_curves
+from gamma_jax.training.step import (NUM_CLASSES, Parallel, TrainState, abstract_state, create_state,
+                                     learning_rate_schedule, make_eval_step, make_optimizer, make_train_step)
+
+CLASS_NAMES = ("static", "revolute", "prismatic")
+METRICS, CURVES, CONFIG_JSON = "metrics.jsonl", "curves.png", "config.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    state: TrainState
+    net_config: NetConfig
+    history: list[dict]  # one metrics dict per finished epoch
+    interrupted: bool  # stopped by `stop_after_steps` before the last step
+    resumed_from: int | None  # the checkpoint step this run started from, if any
+
+
+def evaluate(eval_step, state: TrainState, data: ArticulationData, batch_size: int, parallel: Parallel) -> dict:
+    """Mean loss parts over the samples; point accuracy, accuracy on moving points, per-class IoU and their mean
+    over the classes present in the ground truth (None for an absent class)."""
+    totals = None
+    for batch in eval_batches(data, batch_size):
+        sums = eval_step(state, parallel.put_batch(batch))
+        totals = sums if totals is None else jax.tree.map(lambda a, b: a + b, totals, sums)
+    totals = jax.device_get(totals)
+    count = float(totals.pop("count"))
+    confusion = np.asarray(totals.pop("confusion"), np.float64)
+    result = {k: float(v) / count for k, v in totals.items()}
+    result["seg_accuracy"] = float(np.trace(confusion) / confusion.sum())
+    ious = []
+    for c in range(NUM_CLASSES):
+        union = confusion[c].sum() + confusion[:, c].sum() - confusion[c, c]
+        iou = float(confusion[c, c] / union) if confusion[c].sum() > 0 else None
+        result[f"iou_{CLASS_NAMES[c]}"] = iou
+        if iou is not None:
+            ious.append(iou)
+    result["mean_iou"] = float(np.mean(ious))
+    moving = confusion[1:].sum()
+    result["moving_accuracy"] = float(np.trace(confusion[1:, 1:]) / moving) if moving > 0 else None
+    return result
+
+
+def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfig | None = None,
+        train_data: ArticulationData | str | os.PathLike | None = None,
+        validation_data: ArticulationData | str | os.PathLike | None = None,
+        stop_after_steps: int | None = None, devices=None, progress: bool = True) -> FitResult:
+    """Train (or resume) under `out_dir`. Data default to `config.data`'s directories; `net_config` to the
+    `config.net` preset; `stop_after_steps` stops after that many steps without saving (a simulated kill)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    net_config = net_config or get_net_config(config.net)
+    train_data = _as_data(train_data if train_data is not None else config.data.train_dir)
+    validation_data = _as_data(validation_data if validation_data is not None else config.data.validation_dir)
+    for data in (train_data, validation_data):
+        if data.num_points < net_config.min_points:
+            raise ValueError(f"{data.source}: clouds of {data.num_points} points, but the network's first level "
+                             f"takes {net_config.min_points} centroids")
+    parallel = Parallel.over(devices)
+    parallel.check_batch_size(config.batch_size)
+    per_epoch = steps_per_epoch(train_data, config.batch_size)
+    total_steps = config.epochs * per_epoch
+
+    model = ArticulationNet(net_config)
+    tx = make_optimizer(config, per_epoch)
+    schedule = learning_rate_schedule(config, per_epoch)
+    configs = run_configs(config, net_config)
+    manager = checkpoint_manager(out_dir / "checkpoints", config.keep_checkpoints)
+    init_key, step_key = jax.random.split(jax.random.key(config.seed))
+    state = restore_latest(manager, abstract_state(model, tx, train_data.num_points, parallel), configs)
+    resumed_from = None if state is None else int(state.step)
+    if state is None:
+        state = create_state(model, tx, init_key, train_data.num_points, parallel)
+    (out_dir / CONFIG_JSON).write_text(json.dumps(configs, indent=1))
+    train_step = make_train_step(model, tx, config, parallel)
+    eval_step = make_eval_step(model, config, parallel)
+
+    step = int(state.step)
+    history = _read_history(out_dir / METRICS, before_epoch=step // per_epoch)
+    _write_history(out_dir / METRICS, history)
+    step_key = jax.device_put(step_key, parallel.replicated)
+    interrupted, timer_ready = False, False
+    for epoch in range(step // per_epoch, config.epochs):
+        start = step - epoch * per_epoch
+        seg_only = epoch < config.seg_only_epochs
+        flag = jax.device_put(np.asarray(seg_only), parallel.replicated)
+        parts, began, timed_steps = [], time.perf_counter(), 0
+        clock = began
+        bar = tqdm(total=per_epoch, initial=start, desc=f"epoch {epoch + 1}/{config.epochs}", unit="step",
+                   disable=not progress, dynamic_ncols=True)
+        for batch in epoch_batches(train_data, config.batch_size, config.seed, epoch, start=start):
+            state, metrics = train_step(state, parallel.put_batch(batch), step_key, flag)
+            step += 1
+            parts.append(metrics)
+            if not timer_ready:  # the first step of a process includes compilation: time from after it
+                jax.block_until_ready(metrics)
+                clock, timer_ready = time.perf_counter(), True
+            else:
+                timed_steps += 1
+            if step % config.checkpoint_every == 0 or step == total_steps:
+                save_checkpoint(manager, state, configs)
+            if step % 10 == 0 or step == total_steps:
+                rate = timed_steps * config.batch_size / max(time.perf_counter() - clock, 1e-9)
+                bar.set_postfix(loss=f"{float(metrics['loss']):.3f}", samples_per_s=f"{rate:.1f}")
+            bar.update(1)
+            if stop_after_steps is not None and step >= stop_after_steps and step < total_steps:
+                interrupted = True
+                break
+        bar.close()
+        if interrupted:
+            break
+        jax.block_until_ready(state)
+        seconds = time.perf_counter() - began
+        train = {k: float(np.mean(v)) for k, v in jax.device_get(_stack(parts)).items()}
+        validation = evaluate(eval_step, state, validation_data, config.batch_size, parallel)
+        record = {"epoch": epoch + 1, "step": step, "lr": float(schedule(step - 1)), "seg_only": seg_only,
+                  "train_steps": len(parts), **{f"train_{k}": v for k, v in train.items()},
+                  **{f"val_{k}": v for k, v in validation.items()},
+                  "samples_per_s": timed_steps * config.batch_size / max(time.perf_counter() - clock, 1e-9),
+                  "seconds": seconds}
+        history.append(record)
+        with open(out_dir / METRICS, "a") as handle:
+            handle.write(json.dumps(record) + "\n")
+        plot_curves(history, out_dir / CURVES, title=f"{config.name}: {net_config.name} network")
+        if progress:
+            print(f"epoch {epoch + 1}: loss {record['train_loss']:.4f} acc {record['train_seg_accuracy']:.3f} | "
+                  f"val loss {validation['loss']:.4f} acc {validation['seg_accuracy']:.3f} "
+                  f"mIoU {validation['mean_iou']:.3f}", flush=True)
+    manager.wait_until_finished()
+    manager.close()
+    return FitResult(state, net_config, history, interrupted, resumed_from)
+
+
+def _as_data(source) -> ArticulationData:
+    return source if isinstance(source, ArticulationData) else load_dataset(source)
+
+
+def _stack(metrics: list[dict]) -> dict:
+    return {k: np.stack([np.asarray(m[k]) for m in jax.device_get(metrics)]) for k in metrics[0]}
+
+
+def _read_history(path: Path, before_epoch: int) -> list[dict]:
+    """Finished epochs of an earlier (interrupted) run; lines of the epoch being redone are dropped."""
+    if not path.exists():
+        return []
+    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [line for line in lines if line["epoch"] <= before_epoch]
+
+
+def _write_history(path: Path, history: list[dict]) -> None:
+    path.write_text("".join(json.dumps(line) + "\n" for line in history))

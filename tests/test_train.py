@@ -1,0 +1,275 @@
+"""Loader and training: shards -> deterministic batches; a tiny network visibly learns on real rendered clouds;
+a resumed run ends bit-identical to an uninterrupted one; the 2-device sharded step; config-mismatch errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import REPO
+from gamma_jax.data.config import cpu_config as cpu_data_config
+from gamma_jax.data.generate import generate_split
+from gamma_jax.data.loader import (epoch_batches, eval_batches, from_arrays, load_dataset, normalize_batch,
+                                   steps_per_epoch)
+from gamma_jax.data.shards import ShardError, read_shard, write_shard
+from gamma_jax.model.config import NetConfig, SALevel
+from gamma_jax.model.network import ArticulationNet
+from gamma_jax.sim.camera import Intrinsics
+from gamma_jax.train import train
+from gamma_jax.training.checkpoint import load_checkpoint, read_record
+from gamma_jax.training.config import ConfigMismatchError, DataSource
+from gamma_jax.training.config import cpu_config as cpu_train_config
+from gamma_jax.training.loop import fit
+
+
+def tiny_data_config():
+    """One object a category, 4 states x 2 views, 64x64 rays -> 512 points: 32 clouds a split."""
+    cfg = cpu_data_config()
+    render = dataclasses.replace(cfg.render, intrinsics=Intrinsics(64, 64), num_points=512)
+    return dataclasses.replace(cfg, render=render, states=4, views=2,
+                               objects_per_category={"train": 1, "validation": 1, "unseen-instances": 1,
+                                                     "unseen-categories": 1})
+
+
+@pytest.fixture(scope="session")
+def tiny_data():
+    """{split: shard dir} rendered once into the tests' cache (generation resumes, so later runs reuse it)."""
+    cfg = tiny_data_config()
+    tag = hashlib.sha1(json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:10]
+    base = REPO / ".cache" / "test_train" / tag
+    dirs = {}
+    for split in ("train", "validation"):
+        generate_split(cfg, split, base / split, progress=False)
+        dirs[split] = str(base / split)
+    return dirs
+
+
+def test_loader_stacks_shards_and_names_bad_ones(tiny_data, tmp_path):
+    data = load_dataset(tiny_data["train"])
+    assert data.num_samples == 32 and data.num_points == 512
+    assert data.arrays["points"].shape == (32, 512, 3) and data.arrays["cls"].dtype == np.int8
+    assert [data.categories[c] for c in np.unique(data.arrays["category"])] == ["cabinet", "door", "microwave",
+                                                                                "refrigerator"]
+    assert len(data.objects) == 4 and np.bincount(data.arrays["object"]).tolist() == [8, 8, 8, 8]
+    shard = read_shard(os.path.join(tiny_data["train"], "shard_00000.npz"))
+    np.testing.assert_array_equal(data.arrays["points"][:8], shard["points"])
+    # the same clouds handed over in memory (as the online renderer does) load the same way
+    memory = from_arrays({**{k: shard[k] for k in shard}, "category": shard["category"]})
+    np.testing.assert_array_equal(memory.arrays["offset"], shard["offset"])
+    assert memory.categories[memory.arrays["category"][0]] == str(shard["category"])
+    with pytest.raises(ValueError, match="lack keys"):
+        from_arrays({"points": shard["points"]})
+
+    bad = tmp_path / "bad"
+    shutil.copytree(tiny_data["train"], bad)
+    (bad / "shard_00002.npz").write_bytes(b"not a zip")
+    with pytest.raises(ShardError, match="shard_00002"):
+        load_dataset(bad)
+    meta = {k: shard[k] for k in ("object", "category", "split", "source", "seed", "diagonal")}
+    fewer = {k: (v[:, :256] if v.ndim >= 2 and v.shape[1] == 512 else v) for k, v in shard.items() if k not in meta}
+    write_shard(bad / "shard_00002.npz", fewer, meta)
+    with pytest.raises(ShardError, match=r"shard_00002.*256 points.*shard_00000.*512"):
+        load_dataset(bad)
+    with pytest.raises(FileNotFoundError, match="no shard"):
+        load_dataset(tmp_path / "empty")
+
+
+def test_epoch_batches_are_deterministic_and_drop_the_remainder(tiny_data):
+    data = load_dataset(tiny_data["train"])
+    assert steps_per_epoch(data, 5) == 6
+    first = [b["object"] * 100 + np.arange(5) for b in epoch_batches(data, 5, seed=3, epoch=1)]
+    again = [b["object"] * 100 + np.arange(5) for b in epoch_batches(data, 5, seed=3, epoch=1)]
+    assert len(first) == 6 and all((a == b).all() for a, b in zip(first, again))
+    points = [b["points"] for b in epoch_batches(data, 5, seed=3, epoch=1)]
+    resumed = [b["points"] for b in epoch_batches(data, 5, seed=3, epoch=1, start=4)]
+    assert len(resumed) == 2 and all((a == b).all() for a, b in zip(points[4:], resumed))
+    other = [b["points"] for b in epoch_batches(data, 5, seed=3, epoch=2)]
+    assert not all((a == b).all() for a, b in zip(points, other))
+    seen = np.concatenate(points).reshape(30, -1)
+    assert len(np.unique(seen, axis=0)) == 30  # no sample twice within an epoch
+    padded = list(eval_batches(data, 5))
+    assert len(padded) == 7 and padded[-1]["weight"].tolist() == [1, 1, 0, 0, 0]
+    with pytest.raises(ValueError, match="less than one batch"):
+        steps_per_epoch(data, 64)
+
+
+def test_normalize_batch_puts_clouds_and_targets_in_the_authors_frame(tiny_data):
+    data = load_dataset(tiny_data["train"])
+    batch = next(epoch_batches(data, 4, seed=0, epoch=0))
+    out = jax.device_get(normalize_batch(batch))
+    extent = out["points"].max(1) - out["points"].min(1)
+    np.testing.assert_allclose(extent.max(-1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(out["points"].max(1) + out["points"].min(1), 0.0, atol=1e-5)
+    scale, centre = out["scale"][:, None, None], out["centre"][:, None, :]
+    # centroids and axis feet map like points; directions stay unit vectors
+    np.testing.assert_allclose(out["points"] + out["offset"], (batch["points"] + batch["offset"] - centre) / scale,
+                               atol=1e-5)
+    moving = batch["cls"] > 0
+    np.testing.assert_allclose(out["points"][moving] + out["projection"][moving],
+                               ((batch["points"] + batch["projection"] - centre) / scale)[moving], atol=1e-5)
+    np.testing.assert_array_equal(out["direction"], batch["direction"])
+    assert out["cls"].dtype == np.int32
+
+
+# ----------------------------------------------------------------------------------------------------- training
+
+def tiny_net():
+    """Two SA levels on 512 points: compiles in seconds on the CPU."""
+    return NetConfig(name="test", num_points=512, head_width=32, dropout=0.1,
+                     sa_levels=(SALevel(64, (0.1, 0.2), (8, 16), ((16, 16), (16, 16))),
+                                SALevel(16, (0.2, 0.4), (8, 16), ((32, 32), (32, 32)))),
+                     fp_mlps=((32,), (32, 32)))
+
+
+def tiny_train_config(data_dirs, **changes):
+    data = DataSource(preset="cpu", train_dir=data_dirs["train"], validation_dir=data_dirs["validation"],
+                      generate_missing=False)
+    base = dataclasses.replace(cpu_train_config(), name="test", data=data, batch_size=4, epochs=8,
+                               seg_only_epochs=1, warmup_epochs=1.0, learning_rate=3e-3, checkpoint_every=5,
+                               seed=7)
+    return dataclasses.replace(base, **changes)
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_data, tmp_path_factory):
+    """One uninterrupted run of the tiny config (8 epochs of 8 steps), shared by the tests below."""
+    out = tmp_path_factory.mktemp("uninterrupted")
+    config = tiny_train_config(tiny_data)
+    summary = train(config, out, net_config=tiny_net(), progress=False)
+    return config, out, summary
+
+
+def test_tiny_network_visibly_learns(trained):
+    config, out, summary = trained
+    history = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [h["epoch"] for h in history] == list(range(1, 9)) and history[-1]["step"] == 64
+    assert history[0]["seg_only"] and not history[1]["seg_only"]
+    first, last = history[0], history[-1]
+    assert last["train_seg_loss"] < 0.7 * first["train_seg_loss"]
+    assert last["train_seg_accuracy"] > first["train_seg_accuracy"] + 0.3
+    full = history[1:]  # the regression heads train from epoch 2 on
+    for part in ("offset_loss", "projection_loss", "direction_loss"):
+        assert full[-1][f"train_{part}"] < full[0][f"train_{part}"], part
+    # on the unseen validation objects: the segmentation loss falls and doors start to be found
+    assert last["val_seg_loss"] < 0.9 * first["val_seg_loss"]
+    assert first["val_iou_revolute"] < 0.05 and last["val_iou_revolute"] > 0.1
+    assert all(np.isfinite(h["train_loss"]) and h["samples_per_s"] > 0 for h in history)
+    assert 0 < last["lr"] < 0.5 * max(h["lr"] for h in history)  # cosine decay toward lr/100
+    assert (out / "curves.png").stat().st_size > 10_000
+    assert summary["epoch"] == 8 and summary["val_seg_accuracy"] == last["val_seg_accuracy"]
+
+
+def test_resumed_run_ends_with_identical_parameters(trained, tiny_data, tmp_path):
+    config, out, _ = trained
+    stopped = fit(config, tmp_path, net_config=tiny_net(), stop_after_steps=23, progress=False)  # killed mid-epoch
+    assert stopped.interrupted and int(stopped.state.step) == 23 and len(stopped.history) == 2
+    resumed = fit(config, tmp_path, net_config=tiny_net(), progress=False)
+    assert resumed.resumed_from == 20 and not resumed.interrupted  # last checkpoint before the kill
+    _, reference = load_checkpoint(out)
+    _, variables = load_checkpoint(tmp_path)
+    for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(variables), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert [h["epoch"] for h in resumed.history] == list(range(1, 9))
+    lines = (tmp_path / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["epoch"] for line in lines] == list(range(1, 9))
+
+
+def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp_path):
+    config, out, summary = trained
+    wider = dataclasses.replace(tiny_net(), head_width=48)
+    with pytest.raises(ConfigMismatchError, match=r"net\.head_width: 32 in the checkpoint, 48 here"):
+        fit(config, out, net_config=wider, progress=False)
+    with pytest.raises(ConfigMismatchError, match=r"train\.batch_size"):
+        fit(dataclasses.replace(config, batch_size=8), out, net_config=tiny_net(), progress=False)
+    with pytest.raises(ConfigMismatchError, match=r"net\.sa_levels"):
+        load_checkpoint(out, expected=dataclasses.replace(tiny_net(), sa_levels=tiny_net().sa_levels[:1],
+                                                          fp_mlps=((32,),)))
+    net_config, from_training = load_checkpoint(out / "checkpoints", expected=tiny_net())
+    assert net_config == tiny_net() and set(from_training) == {"params", "batch_stats"}
+    exported = Path(summary["inference"])
+    net_config, variables = load_checkpoint(exported)
+    assert net_config == tiny_net()
+    for a, b in zip(jax.tree.leaves(from_training), jax.tree.leaves(variables), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    record = read_record(exported)
+    assert record["epochs"] == 8 and record["data"]["train"]["seed"] == tiny_data_config().seed
+    assert record["final"]["val_mean_iou"] == summary["val_mean_iou"] and record["device"] and record["commit"]
+    assert sum(f.stat().st_size for f in exported.rglob("*") if f.is_file()) < 2_000_000
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        load_checkpoint(tmp_path / "nothing")
+    # inference with the exported variables reproduces the validation accuracy of the last epoch
+    data = load_dataset(config.data.validation_dir)
+    batch = normalize_batch({k: data.arrays[k] for k in ("points", "cls", "instance", "offset", "projection",
+                                                        "direction")})
+    output = ArticulationNet(net_config).apply(variables, batch["points"], train=False)
+    accuracy = float(jnp.mean(jnp.argmax(output.seg_logits, -1) == batch["cls"]))
+    assert accuracy == pytest.approx(summary["val_seg_accuracy"], abs=1e-6)
+
+
+def test_missing_data_is_reported_with_the_command_to_make_it(tmp_path):
+    config = tiny_train_config({"train": str(tmp_path / "train"), "validation": str(tmp_path / "validation")})
+    with pytest.raises(FileNotFoundError, match="gamma-jax data generate --config cpu --split train"):
+        train(config, tmp_path / "run", net_config=tiny_net(), progress=False)
+
+
+SHARDED = r"""
+import json, sys
+import jax, jax.numpy as jnp, numpy as np
+sys.path.insert(0, "tests")
+from test_train import tiny_net, tiny_train_config
+from gamma_jax.data.loader import epoch_batches, load_dataset
+from gamma_jax.model.network import ArticulationNet
+from gamma_jax.training.step import Parallel, create_state, make_optimizer, make_train_step
+dirs = json.loads(sys.argv[1])
+config = tiny_train_config(dirs)
+data = load_dataset(dirs["train"])
+model, tx = ArticulationNet(tiny_net()), make_optimizer(config, 8)
+batches = list(epoch_batches(data, 4, config.seed, 0))[:2]
+result = {"devices": len(jax.devices())}
+for name, parallel in (("one", Parallel.over(jax.devices()[:1])), ("two", Parallel.over())):
+    state = create_state(model, tx, jax.random.key(0), data.num_points, parallel)
+    step = make_train_step(model, tx, config, parallel)
+    losses = []
+    for batch in batches:
+        placed = parallel.put_batch(batch)
+        state, metrics = step(state, placed, jax.device_put(jax.random.key(1), parallel.replicated),
+                              jax.device_put(np.asarray(False), parallel.replicated))
+        losses.append(float(metrics["loss"]))
+    result[name] = {"losses": losses, "batch_devices": len(placed["points"].sharding.device_set),
+                    "shard_rows": sorted({s.data.shape[0] for s in placed["points"].addressable_shards}),
+                    "param_devices": len(jax.tree.leaves(state.params)[0].sharding.device_set),
+                    "params": float(sum(jnp.sum(jnp.abs(p)) for p in jax.tree.leaves(state.params)))}
+try:
+    Parallel.over().check_batch_size(3)
+except ValueError as error:
+    result["error"] = str(error)
+print("RESULT" + json.dumps(result))
+"""
+
+
+def test_data_parallel_over_two_devices_matches_one(tiny_data):
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    run = subprocess.run([sys.executable, "-c", SHARDED, json.dumps(tiny_data)], cwd=REPO, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.split("RESULT")[-1])
+    assert result["devices"] == 2
+    one, two = result["one"], result["two"]
+    assert one["batch_devices"] == 1 and one["shard_rows"] == [4]
+    assert two["batch_devices"] == 2 and two["shard_rows"] == [2]  # each device holds half the batch
+    assert two["param_devices"] == 2  # the state is replicated
+    assert all(np.isfinite(two["losses"]))
+    np.testing.assert_allclose(two["losses"], one["losses"], rtol=1e-4)
+    assert two["params"] == pytest.approx(one["params"], rel=1e-5)
+    assert "batch size 3 does not divide over 2 devices" in result["error"]
