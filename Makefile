@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test clean
+.PHONY: install demo test train clean
 
 install: $(STAMP)
 
@@ -16,6 +16,11 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/gamma-jax demo --out out/demo
+
+# CONFIG=cpu|gpu (default: gpu when JAX sees an accelerator); renders missing data first, resumes a killed run.
+train: $(STAMP)
+	config=$(or $(CONFIG),$$($(BIN)/python -c 'from gamma_jax.training.config import default_preset; print(default_preset())' | tail -n 1)); \
+	$(BIN)/gamma-jax train --config $$config --out out/train/$$config
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -183,6 +183,20 @@ def cmd_eval_table1(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from gamma_jax.train import train
+    from gamma_jax.training.config import default_preset, get_config
+
+    config = get_config(args.config or default_preset())
+    if args.epochs is not None:
+        config = dataclasses.replace(config, epochs=args.epochs)
+    out = args.out or f"out/train/{config.name}"
+    print(json.dumps(train(config, out, stop_after_steps=args.stop_after_steps), indent=1, default=float))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gamma_jax.objects.types import ALL_CATEGORIES
 
@@ -277,6 +291,14 @@ def build_parser() -> argparse.ArgumentParser:
     etab.add_argument("--checkpoint", default=None)
     etab.add_argument("--out", required=True)
     etab.set_defaults(func=cmd_eval_table1)
+
+    trn = sub.add_parser("train", help="train the articulation network (resumes from OUT/checkpoints)")
+    trn.add_argument("--config", default=None, choices=("cpu", "gpu"),
+                     help="training preset (default: gpu with an accelerator, else cpu)")
+    trn.add_argument("--out", default=None, help="run folder (default out/train/CONFIG)")
+    trn.add_argument("--epochs", type=int, default=None, help="override the preset's epochs")
+    trn.add_argument("--stop-after-steps", type=int, default=None, help="stop early without saving (a test kill)")
+    trn.set_defaults(func=cmd_train)
 
     demo = sub.add_parser("demo", help="end-to-end demo on an embedded default object")
     demo.add_argument("--category", default="cabinet", choices=ALL_CATEGORIES)

@@ -28,9 +28,12 @@ from gamma_jax.model.network import ArticulationNet
 from gamma_jax.sim.camera import Intrinsics
 from gamma_jax.train import train
 from gamma_jax.training.checkpoint import load_checkpoint, read_record
-from gamma_jax.training.config import ConfigMismatchError, DataSource
+from gamma_jax.training.config import (ConfigMismatchError, DataSource, TrainConfig, default_preset, from_json,
+                                       to_json)
 from gamma_jax.training.config import cpu_config as cpu_train_config
+from gamma_jax.training.config import get_config as get_train_config
 from gamma_jax.training.loop import fit
+from gamma_jax.training.step import learning_rate_schedule
 
 
 def tiny_data_config():
@@ -273,3 +276,18 @@ def test_data_parallel_over_two_devices_matches_one(tiny_data):
     np.testing.assert_allclose(two["losses"], one["losses"], rtol=1e-4)
     assert two["params"] == pytest.approx(one["params"], rel=1e-5)
     assert "batch size 3 does not divide over 2 devices" in result["error"]
+
+
+def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
+    cpu, gpu = get_train_config("cpu"), get_train_config("gpu")
+    assert default_preset() == "cpu"  # JAX_PLATFORMS=cpu in the tests
+    assert (gpu.batch_size, gpu.seg_only_epochs, gpu.warmup_epochs, gpu.learning_rate) == (16, 5, 10.0, 1e-3)
+    assert cpu.augment.enabled and not cpu.sensor.enabled and cpu.seg_only_epochs < cpu.epochs
+    for config in (cpu, gpu):
+        assert from_json(TrainConfig, json.loads(json.dumps(to_json(config)))) == config
+    with pytest.raises(ValueError, match="unknown train config"):
+        get_train_config("tpu")
+    schedule = learning_rate_schedule(gpu, steps_per_epoch=100)
+    assert float(schedule(0)) == pytest.approx(1e-5, rel=1e-4)
+    assert float(schedule(1000)) == pytest.approx(1e-3, rel=1e-4)  # end of the 10 warm-up epochs
+    assert float(schedule(10_000)) == pytest.approx(1e-5, rel=1e-3)  # cosine down to lr / 100

@@ -47,21 +47,27 @@ class TrainConfig:
 
 
 def cpu_config() -> TrainConfig:
-    """The cpu data preset (96 training clouds of 2048 points), batch 8, 12 epochs (144 steps), 1 warm-up epoch,
-    2 segmentation-only epochs: a few minutes on a 2-core CPU."""
-    return TrainConfig(name="cpu", net="cpu", data=DataSource(), batch_size=8, epochs=12, seg_only_epochs=2,
-                       warmup_epochs=1.0, checkpoint_every=48)
+    """The cpu data preset (96 training clouds of 2048 points) and cpu network: batch 4, 15 epochs (360 steps),
+    1 warm-up epoch, 2 segmentation-only epochs; about 2-3 minutes on a 2-core CPU."""
+    return TrainConfig(name="cpu", net="cpu", data=DataSource(), batch_size=4, epochs=15, seg_only_epochs=2,
+                       warmup_epochs=1.0, checkpoint_every=72)
 
 
 def gpu_config() -> TrainConfig:
     """The paper's recipe on the gpu data preset: batch 16, 100 epochs, 10 warm-up, 5 segmentation-only."""
-    data = DataSource(preset="gpu", train_dir="out/data/gpu/train", validation_dir="out/data/gpu/validation",
-                      generate_missing=False)
+    data = DataSource(preset="gpu", train_dir="out/data/gpu/train", validation_dir="out/data/gpu/validation")
     return TrainConfig(name="gpu", net="gpu", data=data, batch_size=16, epochs=100, seg_only_epochs=5,
                        warmup_epochs=10.0, checkpoint_every=1000)
 
 
 PRESETS = {"cpu": cpu_config, "gpu": gpu_config}
+
+
+def default_preset() -> str:
+    """'gpu' when JAX sees an accelerator, else 'cpu'."""
+    import jax
+
+    return "cpu" if jax.default_backend() == "cpu" else "gpu"
 
 
 def get_config(name: str) -> TrainConfig:
