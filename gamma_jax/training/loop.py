@@ -69,9 +69,12 @@ def evaluate(eval_step, state: TrainState, data: ArticulationData, batch_size: i
 def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfig | None = None,
         train_data: ArticulationData | str | os.PathLike | None = None,
         validation_data: ArticulationData | str | os.PathLike | None = None,
-        stop_after_steps: int | None = None, devices=None, progress: bool = True) -> FitResult:
+        stop_after_steps: int | None = None, time_budget_s: float | None = None, devices=None,
+        progress: bool = True) -> FitResult:
     """Train (or resume) under `out_dir`. Data default to `config.data`'s directories; `net_config` to the
-    `config.net` preset; `stop_after_steps` stops after that many steps without saving (a simulated kill)."""
+    `config.net` preset; `stop_after_steps` stops after that many steps without saving (a simulated kill);
+    `time_budget_s` stops cleanly once that much time has passed, saving a checkpoint first (for time-boxed
+    machines: the next call resumes from it)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     net_config = net_config or get_net_config(config.net)
@@ -104,7 +107,7 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
     history = _read_history(out_dir / METRICS, before_epoch=step // per_epoch)
     _write_history(out_dir / METRICS, history)
     step_key = jax.device_put(step_key, parallel.replicated)
-    interrupted, timer_ready = False, False
+    interrupted, timer_ready, fit_began = False, False, time.perf_counter()
     for epoch in range(step // per_epoch, config.epochs):
         start = step - epoch * per_epoch
         seg_only = epoch < config.seg_only_epochs
@@ -129,6 +132,11 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
                 bar.set_postfix(loss=f"{float(metrics['loss']):.3f}", samples_per_s=f"{rate:.1f}")
             bar.update(1)
             if stop_after_steps is not None and step >= stop_after_steps and step < total_steps:
+                interrupted = True
+                break
+            if time_budget_s is not None and time.perf_counter() - fit_began > time_budget_s and step < total_steps:
+                if step % config.checkpoint_every:  # (a multiple was saved above)
+                    save_checkpoint(manager, state, configs)
                 interrupted = True
                 break
         bar.close()
