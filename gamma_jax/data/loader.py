@@ -79,7 +79,7 @@ def from_arrays(arrays: Mapping[str, np.ndarray], source: str = "memory") -> Art
     missing = [key for key in POINT_KEYS if key not in arrays]
     if missing:
         raise ValueError(f"{source}: arrays lack keys {missing}")
-    stacked = {key: np.asarray(arrays[key]).astype(DTYPES[key]) for key in POINT_KEYS}
+    stacked = {key: np.asarray(arrays[key]).astype(DTYPES[key], copy=False) for key in POINT_KEYS}
     samples, points = stacked["points"].shape[:2]
     for key in POINT_KEYS:
         if stacked[key].shape[:2] != (samples, points):

@@ -3,7 +3,9 @@
 `fit` picks up the latest checkpoint under `out_dir/checkpoints` (after checking that it was written under the same
 TrainConfig and NetConfig), so a killed run restarted with the same arguments ends with exactly the parameters of an
 uninterrupted one: batches depend only on (seed, epoch), random draws only on (seed, step). Per epoch it appends a
-JSON line to `metrics.jsonl` and redraws `curves.png`.
+JSON line to `metrics.jsonl` and redraws `curves.png`: epoch, step, lr, seg_only, train_* (the step metrics
+averaged over the epoch: loss, seg_accuracy and every *_loss part), val_* (`evaluate`; val_seconds), samples_per_s
+(training steps only, compilation excluded) and seconds (the epoch's training time).
 """
 
 from __future__ import annotations
@@ -112,14 +114,14 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
         start = step - epoch * per_epoch
         seg_only = epoch < config.seg_only_epochs
         flag = jax.device_put(np.asarray(seg_only), parallel.replicated)
-        parts, began, timed_steps = [], time.perf_counter(), 0
+        sums, epoch_steps, began, timed_steps = None, 0, time.perf_counter(), 0
         clock = began
         bar = tqdm(total=per_epoch, initial=start, desc=f"epoch {epoch + 1}/{config.epochs}", unit="step",
                    disable=not progress, dynamic_ncols=True)
         for batch in epoch_batches(train_data, config.batch_size, config.seed, epoch, start=start):
             state, metrics = train_step(state, parallel.put_batch(batch), step_key, flag)
             step += 1
-            parts.append(metrics)
+            sums, epoch_steps = metrics if sums is None else _add(sums, metrics), epoch_steps + 1
             if not timer_ready:  # the first step of a process includes compilation: time from after it
                 jax.block_until_ready(metrics)
                 clock, timer_ready = time.perf_counter(), True
@@ -143,14 +145,15 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
         if interrupted:
             break
         jax.block_until_ready(state)
-        seconds = time.perf_counter() - began
-        train = {k: float(np.mean(v)) for k, v in jax.device_get(_stack(parts)).items()}
+        now = time.perf_counter()
+        seconds, samples_per_s = now - began, timed_steps * config.batch_size / max(now - clock, 1e-9)
+        train = {k: float(v) / epoch_steps for k, v in jax.device_get(sums).items()}
         validation = evaluate(eval_step, state, validation_data, config.batch_size, parallel)
+        validation["seconds"] = time.perf_counter() - now
         record = {"epoch": epoch + 1, "step": step, "lr": float(schedule(step - 1)), "seg_only": seg_only,
-                  "train_steps": len(parts), **{f"train_{k}": v for k, v in train.items()},
+                  "train_steps": epoch_steps, **{f"train_{k}": v for k, v in train.items()},
                   **{f"val_{k}": v for k, v in validation.items()},
-                  "samples_per_s": timed_steps * config.batch_size / max(time.perf_counter() - clock, 1e-9),
-                  "seconds": seconds}
+                  "samples_per_s": samples_per_s, "seconds": seconds}
         history.append(record)
         with open(out_dir / METRICS, "a") as handle:
             handle.write(json.dumps(record) + "\n")
@@ -168,8 +171,10 @@ def _as_data(source) -> ArticulationData:
     return source if isinstance(source, ArticulationData) else load_dataset(source)
 
 
-def _stack(metrics: list[dict]) -> dict:
-    return {k: np.stack([np.asarray(m[k]) for m in jax.device_get(metrics)]) for k in metrics[0]}
+@jax.jit
+def _add(a: dict, b: dict) -> dict:
+    """Running sums of the step metrics, kept on the device (one small dispatch a step, no host sync)."""
+    return jax.tree.map(lambda x, y: x + y, a, b)
 
 
 def _read_history(path: Path, before_epoch: int) -> list[dict]:
