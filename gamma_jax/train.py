@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from gamma_jax.model.config import NetConfig
-from gamma_jax.training.checkpoint import save_inference_checkpoint
+from gamma_jax.training.checkpoint import run_configs, save_inference_checkpoint
 from gamma_jax.training.config import TrainConfig, get_config
 from gamma_jax.training.loop import fit
 
@@ -64,7 +64,7 @@ def train(config: TrainConfig | str, out_dir: str | os.PathLike, *, net_config: 
     if result.interrupted or not result.history:
         return summary
     final = result.history[-1]
-    record = {"configs": json.loads((out_dir / "config.json").read_text()), "data": data_record(config),
+    record = {"configs": run_configs(config, result.net_config), "data": data_record(config),
               "commit": git_commit(), "device": device_description(), "epochs": final["epoch"],
               "steps": final["step"], "final": final}
     variables = {"params": result.state.params, "batch_stats": result.state.batch_stats}

@@ -24,6 +24,7 @@ from gamma_jax.data.loader import ArticulationData, epoch_batches, eval_batches,
 from gamma_jax.model.config import NetConfig
 from gamma_jax.model.config import get_config as get_net_config
 from gamma_jax.model.network import ArticulationNet
+from gamma_jax.provenance import device_description, git_commit
 from gamma_jax.training.checkpoint import checkpoint_manager, restore_latest, run_configs, save_checkpoint
 from gamma_jax.training.config import TrainConfig
 from gamma_jax.training.plot import plot_curves
@@ -101,7 +102,8 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
     resumed_from = None if state is None else int(state.step)
     if state is None:
         state = create_state(model, tx, init_key, train_data.num_points, parallel)
-    (out_dir / CONFIG_JSON).write_text(json.dumps(configs, indent=1))
+    (out_dir / CONFIG_JSON).write_text(json.dumps({**configs, "commit": git_commit(), "device": device_description(),
+                                                   "resumed_from": resumed_from}, indent=1))
     train_step = make_train_step(model, tx, config, parallel)
     eval_step = make_eval_step(model, config, parallel)
 

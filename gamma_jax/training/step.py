@@ -152,7 +152,8 @@ def make_train_step(model: ArticulationNet, tx: optax.GradientTransformation, co
 
 def make_eval_step(model: ArticulationNet, config: TrainConfig, parallel: Parallel) -> Callable:
     """jitted `(state, batch) -> sums`: loss parts summed over the real samples (each cloud's loss on its own, so
-    padding samples, `batch["weight"] == 0`, change nothing), their count, and the class confusion matrix."""
+    padding samples, `batch["weight"] == 0`, change nothing), their count, and the class confusion matrix. No
+    augmentation; the sensor effects of `config.sensor` (off by default) apply, with a fixed key."""
 
     def step(state: TrainState, batch: dict):
         batch = prepare_batch(batch, jax.random.key(0), config, train=False)
