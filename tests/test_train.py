@@ -291,3 +291,16 @@ def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
     assert float(schedule(0)) == pytest.approx(1e-5, rel=1e-4)
     assert float(schedule(1000)) == pytest.approx(1e-3, rel=1e-4)  # end of the 10 warm-up epochs
     assert float(schedule(10_000)) == pytest.approx(1e-5, rel=1e-3)  # cosine down to lr / 100
+
+
+def test_time_budget_checkpoints_and_resumes_identically(trained, tmp_path):
+    """A time-boxed call (the GPU machine's 10-minute commands) saves where it stops; the next call continues."""
+    config, out, _ = trained
+    stopped = fit(config, tmp_path, net_config=tiny_net(), time_budget_s=0.0, progress=False)
+    assert stopped.interrupted and int(stopped.state.step) == 1
+    resumed = fit(config, tmp_path, net_config=tiny_net(), progress=False)
+    assert resumed.resumed_from == 1 and not resumed.interrupted
+    _, reference = load_checkpoint(out)
+    _, variables = load_checkpoint(tmp_path)
+    for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(variables), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
