@@ -130,17 +130,27 @@ def bench_sampling(num_points: int, level, batches, repeats: int, variants: bool
             fps_cases += [(f"exact unroll={u}", {"mode": "exact", "unroll": u}) for u in (1, 32)]
         for label, kwargs in fps_cases:
             fn = jax.jit(lambda x, kw=kwargs: sampling.farthest_point_sample(x, level.num_centroids, **kw))
-            median, first = time_call(fn, clouds, repeats=repeats)
+            try:
+                median, first = time_call(fn, clouds, repeats=repeats)
+            except Exception as err:  # noqa: BLE001 - a failing variant is a result, not the end of the run
+                print(f"fps {label} B={batch} failed: {type(err).__name__}: {str(err)[:2000]}", flush=True)
+                continue
             index = np.asarray(fn(clouds))
             exact = index if label == "exact" else exact
             rows.append({"op": "fps", "variant": label, "batch": batch, "num_points": num_points,
                          "samples": level.num_centroids, "median_ms": 1e3 * median, "compile_and_first_s": first,
                          "same_as_exact": float(np.mean(index == exact))})
         if variants and jax.default_backend() == "gpu":
-            for warps in (4, 8, 16, 32):
-                fn = jax.jit(lambda x, w=warps: sampling.fps_fused(x, level.num_centroids, num_warps=w))
-                median, first = time_call(fn, clouds, repeats=repeats)
-                rows.append({"op": "fps", "variant": f"fused num_warps={warps}", "batch": batch,
+            for warps, use_argmax in ((8, True), (16, True), (32, True), (16, False), (32, False)):
+                fn = jax.jit(lambda x, w=warps, a=use_argmax: sampling.fps_fused(x, level.num_centroids,
+                                                                                 num_warps=w, use_argmax=a))
+                try:
+                    median, first = time_call(fn, clouds, repeats=repeats)
+                except Exception as err:  # noqa: BLE001
+                    print(f"fused num_warps={warps} argmax={use_argmax} failed: {type(err).__name__}: "
+                          f"{str(err)[:300]}", flush=True)
+                    continue
+                rows.append({"op": "fps", "variant": f"fused num_warps={warps} argmax={use_argmax}", "batch": batch,
                              "num_points": num_points, "samples": level.num_centroids, "median_ms": 1e3 * median,
                              "compile_and_first_s": first,
                              "same_as_exact": float(np.mean(np.asarray(fn(clouds)) == exact))})
@@ -199,20 +209,30 @@ def main() -> None:
               "python": platform.python_version(), "commit": git_commit(), "quick": args.quick,
               "train_batch": batch, "num_points": num_points, "repeats": repeats,
               "matmul_precision": str(jax.config.jax_default_matmul_precision), "network": {}, "sampling": []}
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    def save():
+        report["total_s"] = time.perf_counter() - started
+        (args.out / "bench_model.json").write_text(json.dumps(report, indent=2))
+        (args.out / "bench_model.md").write_text(markdown(report))
+
+    report["sampling"] = bench_sampling(num_points, base.sa_levels[0], batches, repeats, not args.no_variants)
+    save()
+    print(f"[{time.perf_counter() - started:6.1f}s] sampling done", flush=True)
     for mode in modes:
         config = dataclasses.replace(base, fps=mode)
-        train = bench_train(config, batch, num_points, repeats)
-        infer = bench_inference(config, num_points, repeats)
+        try:
+            train = bench_train(config, batch, num_points, repeats)
+            infer = bench_inference(config, num_points, repeats)
+        except Exception as err:  # noqa: BLE001
+            print(f"network fps={mode} failed: {type(err).__name__}: {str(err)[:2000]}", flush=True)
+            continue
         report["network"][mode] = {"config": config_to_dict(config), "train": train, "inference": infer}
+        save()
         print(f"[{time.perf_counter() - started:6.1f}s] fps={mode}: train {train['samples_per_s']:.1f} samples/s "
               f"({train['median_ms']:.1f} ms/step), inference {infer['median_ms']:.2f} ms", flush=True)
-    report["sampling"] = bench_sampling(num_points, base.sa_levels[0], batches, repeats, not args.no_variants)
-    report["total_s"] = time.perf_counter() - started
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "bench_model.json").write_text(json.dumps(report, indent=2))
-    text = markdown(report)
-    (args.out / "bench_model.md").write_text(text)
-    print(text)
+    save()
+    print(markdown(report))
     print(f"total {report['total_s']:.0f} s; wrote {args.out / 'bench_model.json'} and bench_model.md")
 
 

@@ -76,9 +76,10 @@ def test_fps_loop_matches_numpy_reference(unroll):
     assert len(set(got[0])) == 96 and got[0, 0] == 0
 
 
-def test_fps_fused_kernel_matches_reference_in_interpret_mode():
+@pytest.mark.parametrize("use_argmax", [True, False])
+def test_fps_fused_kernel_matches_reference_in_interpret_mode(use_argmax):
     clouds = clouds_with_edge_cases(np.random.default_rng(1), 200)
-    got = np.asarray(sampling.fps_fused(jnp.asarray(clouds), 40, interpret=True))
+    got = np.asarray(sampling.fps_fused(jnp.asarray(clouds), 40, interpret=True, use_argmax=use_argmax))
     for cloud, indices in zip(clouds, got):
         np.testing.assert_array_equal(indices, fps_reference(cloud, 40))
 

@@ -74,7 +74,7 @@ def fps_loop(points, num_samples: int, *, unroll: int = 8):
     return lax.fori_loop(0, num_samples, step, state, unroll=max(1, min(unroll, num_samples)))[2]
 
 
-def _fps_kernel(x_ref, y_ref, z_ref, out_ref, *, num_points: int, num_samples: int):
+def _fps_kernel(x_ref, y_ref, z_ref, out_ref, *, num_points: int, num_samples: int, use_argmax: bool):
     """Pallas body: one cloud per program; coordinates and running distances live in registers across the loop."""
     padded = x_ref.shape[-1]
     x, y, z = x_ref[0, :], y_ref[0, :], z_ref[0, :]
@@ -87,8 +87,10 @@ def _fps_kernel(x_ref, y_ref, z_ref, out_ref, *, num_points: int, num_samples: i
         chosen = jnp.where(sample_index == i, last, chosen)
         dx, dy, dz = x - cx, y - cy, z - cz
         min_dist = jnp.minimum(min_dist, (dx * dx + dy * dy) + dz * dz)
-        best = jnp.max(min_dist)
-        last = jnp.min(jnp.where(min_dist == best, point_index, padded))
+        if use_argmax:  # one (value, index) block reduction, ties to the lowest index
+            last = jnp.argmax(min_dist).astype(jnp.int32)
+        else:  # two plain reductions, same result
+            last = jnp.min(jnp.where(min_dist == jnp.max(min_dist), point_index, padded))
         return min_dist, chosen, last, x_ref[0, last], y_ref[0, last], z_ref[0, last]
 
     zero = jnp.zeros((), jnp.int32)
@@ -96,12 +98,14 @@ def _fps_kernel(x_ref, y_ref, z_ref, out_ref, *, num_points: int, num_samples: i
     out_ref[0, :] = lax.fori_loop(0, num_samples, step, state)[1]
 
 
-def fps_fused(points, num_samples: int, *, interpret: bool = False, num_warps: int | None = None):
+def fps_fused(points, num_samples: int, *, interpret: bool = False, num_warps: int | None = None,
+              use_argmax: bool = True):
     """Exact farthest point sampling as one Pallas (Triton) kernel, one program per cloud.
 
     Same indices as `fps_loop` (up to floating-point contraction of the distance on the GPU). The whole serial loop
     runs on one SM without returning to the host, which removes XLA's per-iteration kernel launches. `interpret=True`
-    runs the kernel body with plain JAX (for tests on CPU).
+    runs the kernel body with plain JAX (for tests on CPU). `use_argmax=False` picks the farthest point with a max
+    and a masked min reduction instead of one argmax reduction (same indices).
     """
     from jax.experimental import pallas as pl
     from jax.experimental.pallas import triton as pltriton
@@ -113,7 +117,7 @@ def fps_fused(points, num_samples: int, *, interpret: bool = False, num_warps: i
               for axis in range(3)]
     if num_warps is None:
         num_warps = int(min(32, max(4, padded // 512)))
-    kernel = functools.partial(_fps_kernel, num_points=num_points, num_samples=num_samples)
+    kernel = functools.partial(_fps_kernel, num_points=num_points, num_samples=num_samples, use_argmax=use_argmax)
     row = pl.BlockSpec((1, padded), lambda b: (b, 0))
     out = pl.pallas_call(
         kernel,
