@@ -46,6 +46,7 @@ def main() -> None:
     parser.add_argument("--data-preset", default=None, help="override the data preset (cpu for a smoke run)")
     parser.add_argument("--net", default=None, help="override the network preset")
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--states", type=int, default=None, help="joint states an object (preset: 20)")
     args = parser.parse_args()
 
     config = get_train_config("gpu")
@@ -55,6 +56,8 @@ def main() -> None:
     if args.data_preset:
         config = dataclasses.replace(config, data=dataclasses.replace(config.data, preset=args.data_preset))
     data_config = get_data_config(config.data.preset)
+    if args.states:
+        data_config = dataclasses.replace(data_config, states=args.states)
     began = time.perf_counter()
     train = load_dataset(render_pool(data_config, "train", limit=args.train_limit))
     validation = load_dataset(subsample(render_pool(data_config, "validation"), args.validation_every))
@@ -72,7 +75,8 @@ def main() -> None:
     print(json.dumps(summary, indent=1), flush=True)
     if args.export:
         record = {"train_config": json.loads(json.dumps(dataclasses.asdict(config))),
-                  "data": {"preset": data_config.name, "seed": data_config.seed,
+                  "data": {"preset": data_config.name, "seed": data_config.seed, "states": data_config.states,
+                           "views": data_config.views,
                            "train_objects": len({*train.objects}), "train_clouds": train.num_samples,
                            "validation_clouds": validation.num_samples,
                            "validation_every": args.validation_every},
