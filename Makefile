@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test train clean
+.PHONY: install demo test train eval-modeling clean
 
 install: $(STAMP)
 
@@ -21,6 +21,12 @@ demo: $(STAMP)
 train: $(STAMP)
 	config=$(or $(CONFIG),$$($(BIN)/python -c 'from gamma_jax.training.config import default_preset; print(default_preset())' | tail -n 1)); \
 	$(BIN)/gamma-jax train --config $$config --out out/train/$$config
+
+# Table I (unseen instances / unseen categories, clean and with sensor realism) with the shipped weights. Defaults
+# keep it to minutes on a CPU; EVAL_ARGS="" runs the gpu preset's full splits (20 states x 5 views an object).
+EVAL_ARGS ?= --limit 12 --states 2 --views 2 --backend native
+eval-modeling: $(STAMP)
+	$(BIN)/gamma-jax eval table1 --config gpu $(EVAL_ARGS) --robustness --out experiments/results/modeling
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -47,6 +47,7 @@ def main() -> None:
     parser.add_argument("--net", default=None, help="override the network preset")
     parser.add_argument("--batch-size", type=int, default=None)
     parser.add_argument("--states", type=int, default=None, help="joint states an object (preset: 20)")
+    parser.add_argument("--train-objects-per-category", type=int, default=None)
     args = parser.parse_args()
 
     config = get_train_config("gpu")
@@ -58,6 +59,9 @@ def main() -> None:
     data_config = get_data_config(config.data.preset)
     if args.states:
         data_config = dataclasses.replace(data_config, states=args.states)
+    if args.train_objects_per_category:
+        counts = {**data_config.objects_per_category, "train": args.train_objects_per_category}
+        data_config = dataclasses.replace(data_config, objects_per_category=counts)
     began = time.perf_counter()
     train = load_dataset(render_pool(data_config, "train", limit=args.train_limit))
     validation = load_dataset(subsample(render_pool(data_config, "validation"), args.validation_every))

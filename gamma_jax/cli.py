@@ -176,8 +176,15 @@ def cmd_eval_table1(args: argparse.Namespace) -> int:
     from gamma_jax.eval.benchmark import run_table_one
     from gamma_jax.infer.predict import load_predictor
 
+    import dataclasses
+
     sensors = [("clean", SensorConfig.off())] + ([("realistic", SensorConfig.realistic())] if args.robustness else [])
-    results = run_table_one(get_config(args.config), load_predictor(args.checkpoint), args.out, limit=args.limit,
+    config = get_config(args.config)
+    overrides = {"states": args.states, "views": args.views}
+    config = dataclasses.replace(config, **{k: v for k, v in overrides.items() if v is not None})
+    if args.backend is not None:
+        config = dataclasses.replace(config, render=dataclasses.replace(config.render, backend=args.backend))
+    results = run_table_one(config, load_predictor(args.checkpoint), args.out, limit=args.limit,
                             sensors=sensors, infer_config=_infer_config(args.infer), seed=args.seed)
     print(json.dumps({k: v["average"] for k, v in results.items()}, indent=1, default=float))
     return 0
@@ -285,6 +292,9 @@ def build_parser() -> argparse.ArgumentParser:
     etab = eval_sub.add_parser("table1", help="Table I on the unseen-instances / unseen-categories splits")
     etab.add_argument("--config", choices=("cpu", "gpu"), default="gpu", help="data preset")
     etab.add_argument("--limit", type=int, default=None, help="first LIMIT objects of each split")
+    etab.add_argument("--states", type=int, default=None, help="override the preset's joint states an object")
+    etab.add_argument("--views", type=int, default=None, help="override the preset's views a state")
+    etab.add_argument("--backend", choices=("mjx", "native", "polytope"), default=None)
     etab.add_argument("--robustness", action="store_true", help="also under the sensor-realism switch")
     etab.add_argument("--infer", choices=("authors", "robust"), default="authors")
     etab.add_argument("--seed", type=int, default=0)
