@@ -17,7 +17,6 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 
 from gamma_jax.data.config import get_config as get_data_config
 from gamma_jax.data.loader import load_dataset

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gamma_jax.plotting import frame_cloud_axes, save_figure
+
 CLASS_COLOURS = {0: (0.65, 0.65, 0.65), 1: (0.85, 0.15, 0.1), 2: (0.1, 0.3, 0.9)}
 
 
@@ -42,19 +44,8 @@ def plot_cloud(arrays: dict[str, np.ndarray], sample: int, out_path: str | Path,
         ax.plot(*np.stack([start, origin + 0.3 * span * axis]).T, color=colour, linewidth=2.5)
         ax.quiver(*origin, *(0.3 * span * axis), color="k", linewidth=1.5, arrow_length_ratio=0.2)
         ax.scatter(*origin, color="k", s=30, marker="x")
-    centre = (shown.max(0) + shown.min(0)) / 2
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-        setter(c - 0.55 * span, c + 0.55 * span)
-    ax.view_init(elev=10, azim=-90)
-    ax.set_xlabel("x (right)")
-    ax.set_ylabel("depth")
-    ax.set_zlabel("up")
+    frame_cloud_axes(ax, (shown.max(0) + shown.min(0)) / 2, span, elev=10, azim=-90)
     counts = np.bincount(cls.astype(np.int64), minlength=3)
     ax.set_title(title or f"sample {sample}: static {counts[0]}, revolute {counts[1]}, prismatic {counts[2]} pts",
                  fontsize=9)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out_path)
-    plt.close(fig)
-    return out_path
+    return save_figure(fig, out_path)

@@ -19,6 +19,7 @@ from scipy.optimize import linear_sum_assignment
 
 from gamma_jax.eval.metrics import average_metrics, iou_matrix, true_parts
 from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.plotting import frame_cloud_axes, save_figure
 from gamma_jax.provenance import device_description, git_commit
 
 # GAMMA's Table I (DESIGN.md): AP75 %, type accuracy %, axis error deg, origin error "cm" (normalised objects).
@@ -189,21 +190,10 @@ def plot_prediction(sample: Mapping, estimate: ArticulationEstimate, out_path: s
             _draw_axis(ax, _to_plot(origin), _to_plot(axis), centre, 0.4 * span,
                        color=PART_COLOURS[colour_of[k] % len(PART_COLOURS)], linewidth=2.5, zorder=11)
         if len(points):
-            middle = (points.max(0) + points.min(0)) / 2
-            for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), middle):
-                setter(c - 0.55 * span, c + 0.55 * span)
-        ax.view_init(elev=25, azim=-60)
-        ax.set_xlabel("x (right)")
-        ax.set_ylabel("depth")
-        ax.set_zlabel("up")
+            frame_cloud_axes(ax, (points.max(0) + points.min(0)) / 2, span, elev=25, azim=-60)
         summary = (f"{len(estimate.parts)} parts" + (f" ({estimate.message})" if estimate.message else "")
                    if predicted is not None else f"{len(truth.joint_type)} parts")
         ax.set_title(f"{name}: {summary}", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out_path)
-    plt.close(fig)
-    return out_path
+    return save_figure(fig, out_path)

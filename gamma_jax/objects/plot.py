@@ -12,6 +12,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from gamma_jax.plotting import save_figure
+
 
 def joint_configuration(model: mujoco.MjModel, fraction: float) -> np.ndarray:
     """qpos with every limited joint at `fraction` of its range (unlimited joints stay at 0)."""
@@ -114,9 +116,4 @@ def plot_model(
         ax.set_axis_off()
         ax.set_title("closed" if fraction == 0 else f"opened to {fraction:.0%} of each range", fontsize=9)
     fig.suptitle(title or "object", fontsize=11)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out_path)
-    plt.close(fig)
-    return out_path
+    return save_figure(fig, out_path)

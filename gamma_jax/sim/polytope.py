@@ -12,7 +12,6 @@ renderer serves every object of a dataset: no recompilation per object.
 
 from __future__ import annotations
 
-import dataclasses
 
 import jax
 import jax.numpy as jnp
