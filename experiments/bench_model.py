@@ -40,8 +40,9 @@ def git_commit() -> str:
     if os.environ.get("GAMMA_JAX_COMMIT"):
         return os.environ["GAMMA_JAX_COMMIT"]
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True,
-                              check=True).stdout.strip()
+        run = lambda *cmd: subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = run("git", "status", "--porcelain", "--untracked-files=no")
+        return run("git", "rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -166,6 +167,15 @@ def bench_sampling(num_points: int, level, batches, repeats: int, variants: bool
             rows.append({"op": "ball_query", "variant": method, "batch": batch, "num_points": num_points,
                          "samples": f"{level.num_centroids} x {list(level.num_samples)}", "median_ms": 1e3 * median,
                          "compile_and_first_s": first, "same_as_exact": same})
+        coarse = centres[:, : level.num_centroids]
+        for method in ("top_k", "argmin"):
+            fn = jax.jit(lambda q, c, m=method: sampling.three_nn(q, c, method=m))
+            median, first = time_call(fn, clouds, coarse, repeats=repeats)
+            rows.append({"op": "three_nn", "variant": method, "batch": batch, "num_points": num_points,
+                         "samples": f"3 of {level.num_centroids}", "median_ms": 1e3 * median,
+                         "compile_and_first_s": first, "same_as_exact": float(np.mean(
+                             np.asarray(fn(clouds, coarse)[1]) == np.asarray(sampling.three_nn(
+                                 clouds, coarse, method="top_k")[1])))})
     return rows
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from gamma_jax.model import sampling
-from gamma_jax.model.config import (NetConfig, config_from_dict, config_to_dict, cpu_config, default_config,
-                                    get_config)
+from gamma_jax.model.config import (NetConfig, architecture_dict, config_from_dict, config_to_dict, cpu_config,
+                                    default_config, get_config)
 from gamma_jax.model.losses import ArticulationTargets, articulation_loss
 from gamma_jax.model.network import (ArticulationNet, NetOutput, apply_model, check_cloud, count_parameters, forward,
                                      init_model)
@@ -145,12 +145,14 @@ def test_ball_query_more_samples_than_points_and_chunking():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_gather_and_three_nn_interpolation_match_numpy():
+@pytest.mark.parametrize("method", ["top_k", "argmin"])
+def test_gather_and_three_nn_interpolation_match_numpy(method):
     rng = np.random.default_rng(5)
     queries = rng.uniform(-0.5, 0.5, (2, 300, 3)).astype(np.float32)
     known = rng.uniform(-0.5, 0.5, (2, 40, 3)).astype(np.float32)
+    known[:, 20:30] = known[:, 10:20]  # duplicated known points: equal distances, lower index first
     features = rng.normal(size=(2, 40, 7)).astype(np.float32)
-    dist, index = sampling.three_nn(queries, known, max_pairs=2 * 40 * 64)  # chunked
+    dist, index = sampling.three_nn(queries, known, max_pairs=2 * 40 * 64, method=method)  # chunked
     out = sampling.three_nn_interpolate(queries, known, features)
     for b in range(2):
         ref_dist, ref_index, ref_out = three_nn_reference(queries[b], known[b], features[b])
@@ -175,6 +177,9 @@ def test_configs_serialise_and_validate():
         data = json.loads(json.dumps(config_to_dict(config)))
         assert config_from_dict(data) == config
     assert get_config("gpu") == default_config() and default_config().num_points == 10000
+    fused = dataclasses.replace(default_config(), fps="fused", ball_query="top_k")
+    assert architecture_dict(fused) == architecture_dict(default_config()) and fused != default_config()
+    assert architecture_dict(cpu_config()) != architecture_dict(default_config())
     assert default_config().fps == "exact" and cpu_config().num_points == 2048
     with pytest.raises(ValueError, match="unknown network config"):
         get_config("tpu")

@@ -15,18 +15,26 @@ import dataclasses
 from typing import Any
 
 FPS_MODES = ("exact", "fused", "strided")
-"""How centroids are chosen (see `sampling.farthest_point_sample`):
+"""How centroids are chosen (see `sampling.farthest_point_sample`). Measured on one H200 (experiments/bench_model.py,
+FPS 10000 -> 1024, B = 1 / 16; whole default network: train samples/s at B = 16, single-cloud inference ms):
 
 - "exact": farthest point sampling as the PointNet++ CUDA op (start at index 0, ties to the lowest index), one
-  `lax.fori_loop` step per centroid. Runs everywhere; the reference.
-- "fused": the same indices from one Pallas (Triton) kernel per batch on GPU (the whole serial loop stays on chip);
-  falls back to "exact" on other platforms.
+  `lax.fori_loop` step per centroid (unrolled `fps_unroll` times). Runs everywhere; the reference.
+  4.7 / 5.7 ms; network 674 samples/s, 8.2 ms.
+- "fused": the same indices (checked identical on the GPU) from one Pallas (Triton) kernel, one program per cloud:
+  the serial loop stays on one SM instead of launching XLA kernels per step. Falls back to "exact" off GPU.
+  3.0 / 2.8 ms; network 807 samples/s, 4.9 ms.
 - "strided": approximate. Each SA level with more than `fps_strided_min_points` input points runs exact FPS on the
-  strided subset `points[::stride]` (stride = input points // (fps_strided_ratio * centroids), at least 1), so its
-  serial loop touches fewer points; indices refer to the full cloud. Levels below the threshold are exact.
+  strided subset `points[::stride]` (stride = input points // (fps_strided_ratio * centroids), at least 1); indices
+  refer to the full cloud, smaller levels stay exact. Gains little (4.2 / 3.9 ms): the XLA loop is bound by its
+  per-step launches, not by the points it touches. Kept for platforms without the fused kernel.
 """
 
-BALL_QUERY_METHODS = ("top_k", "cumsum")
+RUNTIME_FIELDS = ("fps", "fps_unroll", "fps_strided_min_points", "fps_strided_ratio", "ball_query", "max_pairs")
+"""NetConfig fields that choose how sampling is computed, not the parameters: a checkpoint stays loadable across
+them ("exact" and "fused" even give the same indices). See `architecture_dict`."""
+
+BALL_QUERY_METHODS = ("auto", "top_k", "cumsum")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,7 +76,7 @@ class NetConfig:
     fps_unroll: int = 8  # lax.fori_loop unroll of the exact FPS loop
     fps_strided_min_points: int = 4096
     fps_strided_ratio: int = 2
-    ball_query: str = "top_k"  # or "cumsum": same indices, see sampling.ball_query
+    ball_query: str = "auto"  # "cumsum" on GPU, "top_k" elsewhere; same indices, see sampling.ball_query
     max_pairs: int = 1 << 26  # most (cloud, query, point) triples one ball-query / 3-NN step holds in memory
 
     def __post_init__(self):
@@ -134,6 +142,11 @@ def get_config(name: str) -> NetConfig:
 def config_to_dict(config: NetConfig) -> dict[str, Any]:
     """JSON-ready dict (tuples become lists)."""
     return dataclasses.asdict(config)
+
+
+def architecture_dict(config: NetConfig) -> dict[str, Any]:
+    """`config_to_dict` without the RUNTIME_FIELDS: what two configs must share for one's weights to fit the other."""
+    return {k: v for k, v in config_to_dict(config).items() if k not in RUNTIME_FIELDS}
 
 
 def config_from_dict(data: dict[str, Any]) -> NetConfig:

@@ -116,7 +116,7 @@ def fps_fused(points, num_samples: int, *, interpret: bool = False, num_warps: i
     coords = [jnp.pad(points[..., axis].astype(jnp.float32), ((0, 0), (0, padded - num_points)))
               for axis in range(3)]
     if num_warps is None:
-        num_warps = int(min(32, max(4, padded // 512)))
+        num_warps = int(min(16, max(4, padded // 1024)))  # 16 was fastest for N = 10000 on an H200
     kernel = functools.partial(_fps_kernel, num_points=num_points, num_samples=num_samples, use_argmax=use_argmax)
     row = pl.BlockSpec((1, padded), lambda b: (b, 0))
     out = pl.pallas_call(
@@ -183,14 +183,18 @@ def _first_within_cumsum(dist2, radius: float, num_samples: int):
 BALL_QUERY_METHODS = {"top_k": _first_within, "cumsum": _first_within_cumsum}
 
 
-def ball_query(points, centres, radii, num_samples, *, max_pairs: int = DEFAULT_MAX_PAIRS, method: str = "top_k"):
+def ball_query(points, centres, radii, num_samples, *, max_pairs: int = DEFAULT_MAX_PAIRS, method: str = "auto"):
     """Multi-radius ball query with the PointNet++ CUDA semantics.
 
     points (B, N, 3), centres (B, S, 3), radii / num_samples sequences of equal length (or scalars) ->
     tuple of (B, S, num_samples[i]) int32 (a single array for scalar arguments). One distance computation serves
     every radius; memory is bounded by `max_pairs` (B * chunk * N). `method` "top_k" takes the k largest of the
     keys `N - j` of points within the radius; "cumsum" binary-searches a running count of hits; same indices.
+    "auto" takes cumsum on GPU (H200, B = 16, N = 10000, 1024 centres: 3.8 ms against 28.5 ms for top_k) and top_k
+    elsewhere (about 2x faster than cumsum on CPU).
     """
+    if method == "auto":
+        method = "cumsum" if jax.default_backend() == "gpu" else "top_k"
     first_within = BALL_QUERY_METHODS[method]
     single = not isinstance(radii, (tuple, list))
     radii = (radii,) if single else tuple(radii)
@@ -208,18 +212,40 @@ def ball_query(points, centres, radii, num_samples, *, max_pairs: int = DEFAULT_
 
 # ---------------------------------------------------------------------------------------- 3-NN interpolation
 
-def three_nn(queries, known, *, max_pairs: int = DEFAULT_MAX_PAIRS):
+def _nearest_by_argmin(dist2, k: int):
+    """k nearest by k argmin passes, masking each winner: plain reductions, fast on GPU; ties to the lowest index."""
+    iota = lax.broadcasted_iota(jnp.int32, dist2.shape, dist2.ndim - 1)
+    values, indices = [], []
+    for _ in range(k):
+        index = jnp.argmin(dist2, axis=-1).astype(jnp.int32)
+        values.append(jnp.take_along_axis(dist2, index[..., None], axis=-1)[..., 0])
+        indices.append(index)
+        dist2 = jnp.where(iota == index[..., None], jnp.inf, dist2)
+    return jnp.stack(values, axis=-1), jnp.stack(indices, axis=-1)
+
+
+def _nearest_by_top_k(dist2, k: int):
+    neg_dist2, index = lax.top_k(-dist2, k)
+    return -neg_dist2, index.astype(jnp.int32)
+
+
+def three_nn(queries, known, *, max_pairs: int = DEFAULT_MAX_PAIRS, method: str = "auto"):
     """(B, Q, 3) x (B, S, 3) -> (distances (B, Q, 3), indices (B, Q, 3)) of the three nearest known points.
 
     With fewer than three known points the nearest ones repeat (their weights then count twice, harmlessly).
+    `method` "argmin" (three masked argmin passes) or "top_k"; "auto" takes argmin on GPU (XLA's GPU top_k was
+    several times slower there) and top_k elsewhere. Same indices either way.
     """
     queries = lax.stop_gradient(queries)
     known = lax.stop_gradient(known)
     k = min(3, known.shape[1])
+    if method == "auto":
+        method = "argmin" if jax.default_backend() == "gpu" else "top_k"
+    select = {"argmin": _nearest_by_argmin, "top_k": _nearest_by_top_k}[method]
 
     def nearest(chunk):
-        neg_dist2, index = lax.top_k(-squared_distances(chunk, known), k)
-        return jnp.sqrt(jnp.maximum(-neg_dist2, 0.0)), index.astype(jnp.int32)
+        dist2, index = select(squared_distances(chunk, known), k)
+        return jnp.sqrt(jnp.maximum(dist2, 0.0)), index
 
     # the barrier keeps XLA from fusing (and so repeating) the distance + top_k work into every consumer gather
     dist, index = lax.optimization_barrier(_map_query_chunks(nearest, queries, known.shape[1], max_pairs))
