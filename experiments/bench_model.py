@@ -199,8 +199,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=REPO / "experiments" / "results")
     parser.add_argument("--quick", action="store_true", help="tiny sizes for a CPU smoke run")
-    parser.add_argument("--modes", nargs="+", default=list(FPS_MODES), choices=FPS_MODES,
-                        help="fps modes for the network timings")
+    parser.add_argument("--modes", nargs="+", default=["fused", "exact"], choices=FPS_MODES,
+                        help="fps modes for the network timings (each costs about a minute of compiling on a GPU; "
+                             "the sampling section always times every mode)")
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--no-variants", action="store_true", help="skip the extra FPS unroll / num_warps variants")
     args = parser.parse_args()
@@ -208,7 +209,7 @@ def main() -> None:
     if args.quick:
         base, batch, num_points, repeats, batches = cpu_config(), 2, 512, args.repeats or 2, (1, 2)
         base = dataclasses.replace(base, num_points=num_points)
-        modes = args.modes if args.modes != list(FPS_MODES) else ["exact"]
+        modes = args.modes if args.modes != ["fused", "exact"] else ["exact"]
     else:
         base, batch, num_points, repeats, batches = default_config(), 16, 10000, args.repeats or 10, (1, 16)
         modes = args.modes
