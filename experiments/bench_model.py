@@ -16,10 +16,8 @@ import argparse
 import dataclasses
 import datetime
 import json
-import os
 import platform
 import statistics
-import subprocess
 import time
 from pathlib import Path
 
@@ -32,19 +30,9 @@ from gamma_jax.model import sampling
 from gamma_jax.model.config import FPS_MODES, config_to_dict, cpu_config, default_config
 from gamma_jax.model.losses import ArticulationTargets, articulation_loss
 from gamma_jax.model.network import ArticulationNet, count_parameters, forward
+from gamma_jax.provenance import git_commit
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def git_commit() -> str:
-    if os.environ.get("GAMMA_JAX_COMMIT"):
-        return os.environ["GAMMA_JAX_COMMIT"]
-    try:
-        run = lambda *cmd: subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = run("git", "status", "--porcelain", "--untracked-files=no")
-        return run("git", "rev-parse", "HEAD") + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def box_surface_clouds(key, batch: int, num_points: int):
