@@ -21,7 +21,8 @@ from gamma_jax.model.config import get_config as get_net_config
 from gamma_jax.model.network import init_model
 from gamma_jax.objects.procedural import generate_folders
 from gamma_jax.sim.camera import Intrinsics
-from gamma_jax.training.checkpoint import save_inference_checkpoint
+from gamma_jax.training.checkpoint import load_checkpoint, save_inference_checkpoint
+from gamma_jax.training.config import ConfigMismatchError
 
 RENDER = dataclasses.replace(cpu_config().render, intrinsics=Intrinsics(96, 96))  # 2048 points, native
 
@@ -95,6 +96,14 @@ def test_predictor_from_checkpoint(samples, checkpoint):
         predictor(samples[0]["points"][:10])
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         load_predictor(checkpoint.parent / "missing")
+    # the sampling mode is a runtime choice: the same weights load under another fps mode and still agree
+    fused = load_predictor(checkpoint, fps="fused")  # one Triton kernel on a GPU; the exact loop elsewhere
+    assert fused.net_config.fps == "fused"
+    np.testing.assert_allclose(fused(samples[0]["points"])["offset"], single["offset"], atol=1e-5)
+    net_config, _ = load_checkpoint(checkpoint, expected=dataclasses.replace(get_net_config("cpu"), fps="strided"))
+    assert net_config.fps == "strided"
+    with pytest.raises(ConfigMismatchError, match="head_width"):
+        load_checkpoint(checkpoint, expected=dataclasses.replace(get_net_config("cpu"), head_width=48))
 
 
 def test_predict_and_eval_commands(folders, checkpoint, tmp_path, capsys):

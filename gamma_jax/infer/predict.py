@@ -23,7 +23,7 @@ from gamma_jax.model.config import NetConfig
 from gamma_jax.model.network import check_cloud, forward
 
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT_CHECKPOINT = REPO / "assets" / "checkpoints" / "gamma_gpu"
+SHIPPED_CHECKPOINTS = (REPO / "assets" / "checkpoints" / "gamma_gpu", REPO / "assets" / "checkpoints" / "gamma_cpu")
 RAW_LIMIT_M = 1e3  # clouds come in metres (normalised on the device); a kilometre-wide one is a units bug
 
 
@@ -55,16 +55,27 @@ def _network(net_config: NetConfig):
     return jax.jit(run)
 
 
-def load_predictor(checkpoint: str | os.PathLike | None = None) -> Predictor:
-    """A Predictor from `checkpoint` (default: the shipped `assets/checkpoints/gamma_gpu`)."""
+def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | None = None) -> Predictor:
+    """A Predictor from `checkpoint` (default: the shipped weights, see `default_checkpoint`); `fps` picks the
+    sampling mode ("exact", "fused" (same indices, one GPU kernel), "strided") without changing the weights."""
     from gamma_jax.training.checkpoint import load_checkpoint
 
-    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
+    path = Path(checkpoint) if checkpoint is not None else default_checkpoint()
     if not path.exists():
         hint = " (the shipped weights: is assets/ checked out?)" if checkpoint is None else ""
         raise FileNotFoundError(f"{path}: no checkpoint{hint}")
     net_config, variables = load_checkpoint(path)
+    if fps is not None:
+        net_config = dataclasses.replace(net_config, fps=fps)
     return Predictor(net_config=net_config, variables=variables, source=str(path))
+
+
+def default_checkpoint() -> Path:
+    """The shipped weights: the gpu-preset network when it has been trained and committed, else the cpu one."""
+    for path in SHIPPED_CHECKPOINTS:
+        if path.exists():
+            return path
+    return SHIPPED_CHECKPOINTS[0]
 
 
 def predict(points, predictor: Predictor, infer_config: InferConfig = InferConfig()) -> ArticulationEstimate:

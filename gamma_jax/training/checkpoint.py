@@ -18,7 +18,7 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
-from gamma_jax.model.config import NetConfig, config_from_dict, config_to_dict
+from gamma_jax.model.config import RUNTIME_FIELDS, NetConfig, config_from_dict, config_to_dict
 from gamma_jax.model.network import ArticulationNet
 from gamma_jax.training.config import TrainConfig, check_same, from_json, to_json
 
@@ -53,7 +53,7 @@ def restore_latest(manager: ocp.CheckpointManager, abstract, configs: dict):
         return None
     saved = saved_configs(manager, step)
     where = str(Path(manager.directory) / str(step))
-    check_same("net", saved["net"], configs["net"], where)
+    check_same("net", _architecture(saved["net"]), _architecture(configs["net"]), where)
     check_same("train", saved["train"], configs["train"], where)
     restored = manager.restore(step, args=ocp.args.Composite(**{STATE: ocp.args.StandardRestore(abstract)}))
     return restored[STATE]
@@ -114,10 +114,18 @@ def load_checkpoint(path: str | os.PathLike, expected: NetConfig | None = None) 
     return net_config, {"params": state.params, "batch_stats": state.batch_stats}
 
 
+def _architecture(net: dict) -> dict:
+    """A saved NetConfig dict without the fields that only choose how sampling is computed (fps mode, ...)."""
+    return {k: v for k, v in net.items() if k not in RUNTIME_FIELDS}
+
+
 def _checked(saved: dict, expected: NetConfig | None, where: Path) -> NetConfig:
-    if expected is not None:
-        check_same("net", saved, json.loads(json.dumps(config_to_dict(expected))), str(where))
-    return config_from_dict(saved)
+    """The saved NetConfig; with `expected`, its architecture must match, and its runtime fields are used."""
+    if expected is None:
+        return config_from_dict(saved)
+    wanted = json.loads(json.dumps(config_to_dict(expected)))
+    check_same("net", _architecture(saved), _architecture(wanted), str(where))
+    return config_from_dict({**saved, **{k: wanted[k] for k in RUNTIME_FIELDS if k in wanted}})
 
 
 def read_record(folder: str | os.PathLike) -> dict[str, Any]:
