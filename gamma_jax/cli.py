@@ -42,26 +42,10 @@ def cmd_objects_show(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Generate a procedural object, write it as a PartNet-Mobility folder, read it back, convert, draw it."""
-    from gamma_jax.objects.mjcf import convert
-    from gamma_jax.objects.partnet import load_partnet
-    from gamma_jax.objects.plot import plot_model
-    from gamma_jax.objects.procedural import generate_folders
+    """The pipeline end to end on an embedded default object (see gamma_jax/demo.py)."""
+    from gamma_jax.demo import run_demo
 
-    out = Path(args.out)
-    (folder,) = generate_folders(args.category, 1, args.seed, out / "objects")
-    obj = load_partnet(folder)
-    result = convert(obj, out / "mjcf" / folder.name, cache_dir=args.cache_dir)
-    summary = result.summary()
-    movable = tuple(part["joint"] for part in summary["movable_parts"])
-    png = plot_model(
-        result.model,
-        out / f"{folder.name}.png",
-        open_fraction=0.6,
-        movable_joints=movable,
-        title=f"{obj.category} (seed {args.seed}): {len(movable)} movable parts",
-    )
-    summary["picture"] = str(png)
+    summary = run_demo(args.category, args.seed, args.out, cache_dir=args.cache_dir, checkpoint=args.checkpoint)
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -315,6 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="out/demo")
     demo.add_argument("--cache-dir", default=None)
+    demo.add_argument("--checkpoint", default=None, help="default: the shipped weights")
     demo.set_defaults(func=cmd_demo)
     return parser
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -121,3 +122,12 @@ def test_predict_and_eval_commands(folders, checkpoint, tmp_path, capsys):
                  "cpu", "--checkpoint", str(checkpoint), "--out", str(out)]) == 0
     record = json.loads(out.read_text())
     assert set(record["per_category"]) == {"microwave"} and record["n_clouds"] == 1
+
+
+def test_demo_runs_the_pipeline(checkpoint, tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path), "--checkpoint", str(checkpoint)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["movable_parts"] and Path(summary["picture"]).stat().st_size > 10_000
+    prediction = summary["prediction"]
+    assert Path(prediction["picture"]).stat().st_size > 10_000 and prediction["parts_visible"] >= 1
+    assert ArticulationEstimate.from_json((tmp_path / "cabinet_0000_prediction.json").read_text()).num_points == 2048
