@@ -84,7 +84,9 @@ def evaluate_and_report(samples: list[dict], predict_fn: Callable, out_json: str
 def run_on_folders(object_dirs: Sequence[str | Path], predictor, out_json: str | Path, *, states: int, views: int,
                    seed: int, render: RenderConfig, sensor: SensorConfig = SensorConfig.off(),
                    infer_config: InferConfig = InferConfig(), cache_dir=None) -> dict:
-    """`gamma-jax eval modeling`: the benchmark on any object folders, grouped by their categories."""
+    """`gamma-jax eval modeling`: the benchmark on any object folders, grouped by their categories. Clouds are
+    resampled to the point count the network was trained on (PointNet++ radii assume that density)."""
+    render = dataclasses.replace(render, num_points=predictor.net_config.num_points)
     samples = with_sensor(folder_samples(object_dirs, states, views, seed, render, cache_dir=cache_dir), sensor, seed)
     config = {"objects": [str(d) for d in object_dirs], "states": states, "views": views,
               "render": dataclasses.asdict(render), "sensor": dataclasses.asdict(sensor),
@@ -96,8 +98,12 @@ def run_table_one(data_config, predictor, out_dir: str | Path, *, limit: int | N
                   sensors: Iterable[tuple[str, SensorConfig]] = (("clean", SensorConfig.off()),),
                   infer_config: InferConfig = InferConfig(), seed: int = 0) -> dict:
     """Table I: both test splits of `data_config` (the first `limit` objects of each), each under every sensor
-    setting; writes one JSON + markdown per (split, sensor) and `table1.md` with the paper's numbers beside ours."""
+    setting; writes one JSON + markdown per (split, sensor) and `table1.md` with the paper's numbers beside ours.
+    Clouds are resampled to the point count the network was trained on."""
     from gamma_jax.data.online import render_pool
+
+    render = dataclasses.replace(data_config.render, num_points=predictor.net_config.num_points)
+    data_config = dataclasses.replace(data_config, render=render)
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
