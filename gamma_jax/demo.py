@@ -35,7 +35,11 @@ def run_demo(category: str = "cabinet", seed: int = 0, out: str | Path = "out/de
                                         movable_joints=movable,
                                         title=f"{obj.category} (seed {seed}): {len(movable)} movable parts"))
 
-    predictor = load_predictor(checkpoint)
+    try:
+        predictor = load_predictor(checkpoint)
+    except FileNotFoundError as err:  # no weights: the object half of the demo still stands
+        summary["prediction"] = {"skipped": str(err)}
+        return summary
     render = dataclasses.replace(cpu_config().render, num_points=predictor.net_config.num_points)
     scene = build_scene(result.xml_path)
     arrays = render_scene(scene, jax.random.key(seed), 1, 1, render)
