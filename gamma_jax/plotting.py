@@ -7,14 +7,19 @@ from pathlib import Path
 import numpy as np
 
 
-def frame_cloud_axes(ax, centre: np.ndarray, span: float, *, elev: float, azim: float) -> None:
-    """A 3-D axes box of side 1.1 * span around `centre`, seen from (elev, azim), labelled in the plot frame."""
+CAMERA_LABELS = ("x (right)", "depth", "up")
+WORLD_LABELS = ("world x (front faces -x)", "world y", "world z (up)")
+
+
+def frame_cloud_axes(ax, centre: np.ndarray, span: float, *, elev: float, azim: float,
+                     labels: tuple[str, str, str] = CAMERA_LABELS) -> None:
+    """A 3-D axes box of side 1.1 * span around `centre`, seen from (elev, azim), with axis labels."""
     for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
         setter(c - 0.55 * span, c + 0.55 * span)
     ax.view_init(elev=elev, azim=azim)
-    ax.set_xlabel("x (right)")
-    ax.set_ylabel("depth")
-    ax.set_zlabel("up")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_zlabel(labels[2])
 
 
 def save_figure(fig, out_path: str | Path) -> Path:

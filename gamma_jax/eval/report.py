@@ -19,7 +19,7 @@ from scipy.optimize import linear_sum_assignment
 
 from gamma_jax.eval.metrics import average_metrics, iou_matrix, true_parts
 from gamma_jax.infer.estimate import ArticulationEstimate
-from gamma_jax.plotting import frame_cloud_axes, save_figure
+from gamma_jax.plotting import CAMERA_LABELS, WORLD_LABELS, frame_cloud_axes, save_figure
 from gamma_jax.provenance import device_description, git_commit
 
 # GAMMA's Table I (DESIGN.md): AP75 %, type accuracy %, axis error deg, origin error "cm" (normalised objects).
@@ -135,6 +135,17 @@ def _to_plot(p: np.ndarray) -> np.ndarray:
     return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
 
 
+def _plot_frame(sample: Mapping):
+    """(point map, direction map, labels, view): the world frame (Z up, the object upright) when the sample carries
+    its camera pose, else the camera frame seen from the camera's side."""
+    if "camera_rotation" in sample and "camera_position" in sample:
+        rotation = np.asarray(sample["camera_rotation"], np.float64)  # world-from-camera
+        position = np.asarray(sample["camera_position"], np.float64)
+        return (lambda p: np.asarray(p, np.float64) @ rotation.T + position,
+                lambda d: np.asarray(d, np.float64) @ rotation.T, WORLD_LABELS, dict(elev=20, azim=-155))
+    return _to_plot, _to_plot, CAMERA_LABELS, dict(elev=25, azim=-60)
+
+
 def _draw_axis(ax, origin, axis, centre, length, **style):
     """A joint axis as a line segment through the point of the line nearest `centre` (all in plot frame)."""
     axis = axis / max(np.linalg.norm(axis), 1e-12)
@@ -158,13 +169,15 @@ def _prediction_colours(estimate: ArticulationEstimate, truth) -> np.ndarray:
 def plot_prediction(sample: Mapping, estimate: ArticulationEstimate, out_path: str | Path, title: str = "") -> Path:
     """PNG: left, points coloured by predicted part with predicted axes (solid, part colour) and true axes (dashed
     black); right, the ground-truth parts and axes. A predicted part takes the colour of the true part it matches
-    (Hungarian on IoU). Camera frame (x right, depth, up), seen obliquely from the camera's side."""
+    (Hungarian on IoU). Drawn in the world frame, upright, from the object's front (the camera frame without a
+    camera pose)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    points = _to_plot(sample["points"])
+    to_point, to_direction, axis_labels, view = _plot_frame(sample)
+    points = to_point(sample["points"])
     truth = true_parts(sample)
     colour_of = _prediction_colours(estimate, truth)
     span = float(np.max(points.max(0) - points.min(0))) if len(points) else 1.0
@@ -183,14 +196,14 @@ def plot_prediction(sample: Mapping, estimate: ArticulationEstimate, out_path: s
             ax.scatter(points[:, 0], points[:, 1], points[:, 2], c=colours.reshape(-1, 3), s=1.5, depthshade=False)
         for axis, origin, mask in true_lines:
             centre = points[mask].mean(axis=0)
-            _draw_axis(ax, _to_plot(origin), _to_plot(axis), centre, 0.4 * span, color="k", linestyle="--",
+            _draw_axis(ax, to_point(origin), to_direction(axis), centre, 0.4 * span, color="k", linestyle="--",
                        linewidth=2.0, zorder=10)
         for k, (axis, origin) in enumerate(predicted or []):
             centre = points[estimate.parts[k].point_indices].mean(axis=0)
-            _draw_axis(ax, _to_plot(origin), _to_plot(axis), centre, 0.4 * span,
+            _draw_axis(ax, to_point(origin), to_direction(axis), centre, 0.4 * span,
                        color=PART_COLOURS[colour_of[k] % len(PART_COLOURS)], linewidth=2.5, zorder=11)
         if len(points):
-            frame_cloud_axes(ax, (points.max(0) + points.min(0)) / 2, span, elev=25, azim=-60)
+            frame_cloud_axes(ax, (points.max(0) + points.min(0)) / 2, span, labels=axis_labels, **view)
         summary = (f"{len(estimate.parts)} parts" + (f" ({estimate.message})" if estimate.message else "")
                    if predicted is not None else f"{len(truth.joint_type)} parts")
         ax.set_title(f"{name}: {summary}", fontsize=9)
