@@ -169,7 +169,8 @@ def cmd_eval_table1(args: argparse.Namespace) -> int:
     if args.backend is not None:
         config = dataclasses.replace(config, render=dataclasses.replace(config.render, backend=args.backend))
     results = run_table_one(config, load_predictor(args.checkpoint), args.out, limit=args.limit,
-                            sensors=sensors, infer_config=_infer_config(args.infer), seed=args.seed)
+                            sensors=sensors, infer_config=_infer_config(args.infer), seed=args.seed,
+                            command="gamma-jax " + " ".join(sys.argv[1:]))
     print(json.dumps({k: v["average"] for k, v in results.items()}, indent=1, default=float))
     return 0
 

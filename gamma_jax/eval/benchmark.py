@@ -96,7 +96,7 @@ def run_on_folders(object_dirs: Sequence[str | Path], predictor, out_json: str |
 
 def run_table_one(data_config, predictor, out_dir: str | Path, *, limit: int | None = None,
                   sensors: Iterable[tuple[str, SensorConfig]] = (("clean", SensorConfig.off()),),
-                  infer_config: InferConfig = InferConfig(), seed: int = 0) -> dict:
+                  infer_config: InferConfig = InferConfig(), seed: int = 0, command: str | None = None) -> dict:
     """Table I: both test splits of `data_config` (the first `limit` objects of each), each under every sensor
     setting; writes one JSON + markdown per (split, sensor) and `table1.md` with the paper's numbers beside ours.
     Clouds are resampled to the point count the network was trained on."""
@@ -119,7 +119,14 @@ def run_table_one(data_config, predictor, out_dir: str | Path, *, limit: int | N
                                           title=f"Articulation modeling, {split}, sensor {label}")
             everything[f"{split}/{label}"] = results
             tables.append(f"## {split}, sensor {label}\n\n" + table_one_markdown(results, split))
-    (out_dir / "table1.md").write_text("# Table I: articulation modeling\n\n" + "\n\n".join(tables) + "\n")
+    from gamma_jax.provenance import device_description, git_commit
+
+    made = (f"Made by `{command}` " if command else "Made ") + (
+        f"with checkpoint `{predictor.source}`, commit {git_commit()}, on {device_description()}; "
+        f"{data_config.states} states x {data_config.views} views an object, "
+        f"{'all' if limit is None else f'the first {limit}'} objects of each split.")
+    (out_dir / "table1.md").write_text("# Table I: articulation modeling\n\n" + made + "\n\n" + "\n\n".join(tables)
+                                       + "\n")
     (out_dir / "summary.json").write_text(json.dumps({k: v["average"] for k, v in everything.items()}, indent=1,
                                                      default=float))
     return everything
