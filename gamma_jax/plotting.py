@@ -32,3 +32,20 @@ def save_figure(fig, out_path: str | Path) -> Path:
     fig.savefig(out_path)
     plt.close(fig)
     return out_path
+
+
+def camera_to_plot(p) -> np.ndarray:
+    """Camera frame (x right, y down, z forward) -> plot frame (x right, y depth, z up)."""
+    p = np.asarray(p, np.float64)
+    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
+
+
+def view_frame(camera_rotation=None, camera_position=None):
+    """(point map, direction map, axis labels, view angles) for drawing camera-frame data: the world frame (Z up,
+    the object upright, seen from its front) when the camera pose is known, else the camera frame."""
+    if camera_rotation is None or camera_position is None:
+        return camera_to_plot, camera_to_plot, CAMERA_LABELS, dict(elev=25, azim=-60)
+    rotation = np.asarray(camera_rotation, np.float64)  # world-from-camera
+    position = np.asarray(camera_position, np.float64)
+    return (lambda p: np.asarray(p, np.float64) @ rotation.T + position,
+            lambda d: np.asarray(d, np.float64) @ rotation.T, WORLD_LABELS, dict(elev=20, azim=-155))

@@ -19,7 +19,7 @@ from scipy.optimize import linear_sum_assignment
 
 from gamma_jax.eval.metrics import average_metrics, iou_matrix, true_parts
 from gamma_jax.infer.estimate import ArticulationEstimate
-from gamma_jax.plotting import CAMERA_LABELS, WORLD_LABELS, frame_cloud_axes, save_figure
+from gamma_jax.plotting import frame_cloud_axes, save_figure, view_frame
 from gamma_jax.provenance import device_description, git_commit
 
 # GAMMA's Table I (DESIGN.md): AP75 %, type accuracy %, axis error deg, origin error "cm" (normalised objects).
@@ -129,23 +129,6 @@ PART_COLOURS = ((0.85, 0.15, 0.1), (0.1, 0.3, 0.9), (0.1, 0.65, 0.2), (0.9, 0.55
 STATIC_COLOUR = (0.7, 0.7, 0.7)
 
 
-def _to_plot(p: np.ndarray) -> np.ndarray:
-    """Camera frame (x right, y down, z forward) -> plot frame (x right, y depth, z up)."""
-    p = np.asarray(p, np.float64)
-    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
-
-
-def _plot_frame(sample: Mapping):
-    """(point map, direction map, labels, view): the world frame (Z up, the object upright) when the sample carries
-    its camera pose, else the camera frame seen from the camera's side."""
-    if "camera_rotation" in sample and "camera_position" in sample:
-        rotation = np.asarray(sample["camera_rotation"], np.float64)  # world-from-camera
-        position = np.asarray(sample["camera_position"], np.float64)
-        return (lambda p: np.asarray(p, np.float64) @ rotation.T + position,
-                lambda d: np.asarray(d, np.float64) @ rotation.T, WORLD_LABELS, dict(elev=20, azim=-155))
-    return _to_plot, _to_plot, CAMERA_LABELS, dict(elev=25, azim=-60)
-
-
 def _draw_axis(ax, origin, axis, centre, length, **style):
     """A joint axis as a line segment through the point of the line nearest `centre` (all in plot frame)."""
     axis = axis / max(np.linalg.norm(axis), 1e-12)
@@ -176,7 +159,8 @@ def plot_prediction(sample: Mapping, estimate: ArticulationEstimate, out_path: s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    to_point, to_direction, axis_labels, view = _plot_frame(sample)
+    to_point, to_direction, axis_labels, view = view_frame(sample.get("camera_rotation"),
+                                                           sample.get("camera_position"))
     points = to_point(sample["points"])
     truth = true_parts(sample)
     colour_of = _prediction_colours(estimate, truth)
