@@ -120,11 +120,16 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
     path = Path(args.cloud)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            points = data["points"] if hasattr(data, "files") else data
-            points = np.asarray(points)
-    except (OSError, ValueError, KeyError) as err:
+        loaded = np.load(path, allow_pickle=False)
+        if isinstance(loaded, np.ndarray):  # a plain .npy of points
+            points = loaded
+        else:
+            with loaded:
+                points = np.asarray(loaded["points"])
+    except (OSError, ValueError, KeyError, EOFError) as err:
         raise ValueError(f"{path}: not a cloud file with a 'points' array ({err})") from None
+    if points.ndim not in (2, 3) or points.shape[-1] != 3:
+        raise ValueError(f"{path}: points of shape {points.shape}; expected (N, 3) or (B, N, 3)")
     clouds = points[None] if points.ndim == 2 else points
     samples = range(len(clouds)) if args.sample is None else [args.sample]
     if args.sample is not None and not 0 <= args.sample < len(clouds):
