@@ -21,6 +21,7 @@ from pathlib import Path
 from gamma_jax.data.config import get_config as get_data_config
 from gamma_jax.data.loader import load_dataset
 from gamma_jax.data.online import render_pool
+from gamma_jax.model.config import get_config as get_net_config
 from gamma_jax.provenance import device_description, git_commit
 from gamma_jax.training.checkpoint import save_inference_checkpoint
 from gamma_jax.training.config import get_config as get_train_config
@@ -35,6 +36,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run", required=True, help="run folder (checkpoints, metrics); resumed when present")
     parser.add_argument("--seconds", type=float, default=420.0, help="training time budget of this call")
+    parser.add_argument("--deadline", type=float, default=None,
+                        help="seconds after start by which training must have stopped (rendering and compile count)")
+    parser.add_argument("--keep-checkpoints", type=int, default=None)
     parser.add_argument("--epochs", type=int, default=None, help="override the preset's schedule length")
     parser.add_argument("--seg-only-epochs", type=int, default=None)
     parser.add_argument("--warmup-epochs", type=float, default=None)
@@ -45,13 +49,16 @@ def main() -> None:
     parser.add_argument("--data-preset", default=None, help="override the data preset (cpu for a smoke run)")
     parser.add_argument("--net", default=None, help="override the network preset")
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--fps", default=None, help="sampling mode (exact|fused|strided); a runtime choice, the "
+                        "weights do not depend on it")
     parser.add_argument("--states", type=int, default=None, help="joint states an object (preset: 20)")
     parser.add_argument("--train-objects-per-category", type=int, default=None)
     args = parser.parse_args()
 
     config = get_train_config("gpu")
     overrides = {"epochs": args.epochs, "seg_only_epochs": args.seg_only_epochs, "warmup_epochs": args.warmup_epochs,
-                 "checkpoint_every": args.checkpoint_every, "net": args.net, "batch_size": args.batch_size}
+                 "checkpoint_every": args.checkpoint_every,
+                 "keep_checkpoints": args.keep_checkpoints, "net": args.net, "batch_size": args.batch_size}
     config = dataclasses.replace(config, **{k: v for k, v in overrides.items() if v is not None})
     if args.data_preset:
         config = dataclasses.replace(config, data=dataclasses.replace(config.data, preset=args.data_preset))
@@ -68,7 +75,15 @@ def main() -> None:
     print(f"rendered {train.num_samples} train + {validation.num_samples} validation clouds in {render_s:.1f} s "
           f"({(train.num_samples * 1 + validation.num_samples * args.validation_every) / render_s:.0f} clouds/s "
           f"incl. conversion and compile)", flush=True)
-    result = fit(config, args.run, train_data=train, validation_data=validation, time_budget_s=args.seconds)
+    net_config = get_net_config(config.net)
+    if args.fps:
+        net_config = dataclasses.replace(net_config, fps=args.fps)
+    budget_s = args.seconds
+    if args.deadline is not None:
+        budget_s = min(budget_s, args.deadline - (time.perf_counter() - began))
+        print(f"training budget {budget_s:.0f} s", flush=True)
+    result = fit(config, args.run, net_config=net_config, train_data=train, validation_data=validation,
+                 time_budget_s=budget_s)
     history = result.history
     summary = {"step": int(result.state.step), "epochs_done": len(history), "epochs_planned": config.epochs,
                "finished": not result.interrupted, "resumed_from": result.resumed_from,
