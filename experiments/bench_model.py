@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import datetime
 import json
+import sys
 import platform
 import statistics
 import time
@@ -170,6 +171,7 @@ def bench_sampling(num_points: int, level, batches, repeats: int, variants: bool
 def markdown(report: dict) -> str:
     lines = [f"# Articulation network benchmark ({report['date']})", "",
              f"device: {report['device']} ({report['platform']}), jax {report['jax']}, commit {report['commit']}",
+             "", f"Command: `{report.get('command', 'python experiments/bench_model.py')}`",
              "", "| fps mode | train samples/s (B={b}, N={n}) | train step ms | inference ms (N={n}) | compile s |"
              .format(b=report["train_batch"], n=report["num_points"]), "|---|---|---|---|---|"]
     for mode, row in report["network"].items():
@@ -207,7 +209,8 @@ def main() -> None:
               "device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
               "python": platform.python_version(), "commit": git_commit(), "quick": args.quick,
               "train_batch": batch, "num_points": num_points, "repeats": repeats,
-              "matmul_precision": str(jax.config.jax_default_matmul_precision), "network": {}, "sampling": []}
+              "matmul_precision": str(jax.config.jax_default_matmul_precision),
+              "command": "python " + " ".join(["experiments/bench_model.py", *sys.argv[1:]]), "network": {}, "sampling": []}
     args.out.mkdir(parents=True, exist_ok=True)
 
     def save():

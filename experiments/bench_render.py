@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import sys
 import platform
 import statistics
 import tempfile
@@ -114,7 +115,7 @@ def main() -> None:
     (out / f"{stem}.json").write_text(json.dumps(record, indent=1))
     lines = [f"# Labelled clouds per second ({args.size}x{args.size} rays -> {args.points} labelled points)", "",
              f"Device: {device}; date {record['date']}; commit {record['commit']}; median of {args.repeats} calls "
-             "after a warm-up call.", "",
+             "after a warm-up call.", "", "Command: `python " + " ".join(["experiments/bench_render.py", *sys.argv[1:]]) + "`", "",
              "| object | geoms (meshes / triangles) | max planes | backend | batch | clouds/s | first call s |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
