@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# One 10-minute GPU command that does a session's accelerator work, each step time-boxed, results under $OUT:
+#   1. train the gpu preset (experiments/train_gpu.py, fused FPS) until TRAIN_DEADLINE s after the start;
+#      export the inference checkpoint (export.tar) and the training run (run.tar.part-*);
+#   2. cloud-to-model latency with the new weights (experiments/bench_latency.py);
+#   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present;
+# Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> bash experiments/gpu_session.sh
+set -uo pipefail
+: "${OUT:?set OUT}"
+TRAIN_DEADLINE=${TRAIN_DEADLINE:-400}
+EPOCHS=${EPOCHS:-12}
+STATES=${STATES:-8}
+SAMPLES=${SAMPLES:-.samples}  # holds partnet_mobility_samples/ (../shared does not travel to the device)
+export PYTHONUNBUFFERED=1
+start=$(date +%s)
+left() { echo $(( ${1} - ($(date +%s) - start) )); }
+quiet() { tr '\r' '\n' | grep -v "step/s\]$\|obj/s\]$\|s/obj\]$\|s/step\]$\|it/s\]$"; }
+
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/device.txt"
+timeout $((TRAIN_DEADLINE + 60)) python3 experiments/train_gpu.py --run /tmp/run --deadline "$TRAIN_DEADLINE" \
+  --seconds 100000 --epochs "$EPOCHS" --states "$STATES" --seg-only-epochs 1 --warmup-epochs 1 \
+  --validation-every 10 --checkpoint-every 400 --keep-checkpoints 1 --fps fused --export /tmp/export 2>&1 \
+  | quiet | tee "$OUT/train_log.txt" | tail -40
+(cd /tmp && tar -cf "$OUT/export.tar" export && tar -cf - run | split -b 15M - "$OUT/run.tar.part-")
+echo "[$(( $(date +%s) - start )) s] training done"
+
+# latency on the real cabinet 46236 too (7236 would spend 45 s in CoACD first)
+real=(); if [ -d "$SAMPLES/partnet_mobility_samples/46236" ]; then
+  mkdir -p /tmp/real && ln -sfn "$PWD/$SAMPLES/partnet_mobility_samples/46236" /tmp/real/46236 && real=(--shared /tmp/real); fi
+timeout "$(left 470)" python3 experiments/bench_latency.py --checkpoint /tmp/export --out "$OUT" --objects 6 \
+  --repeats 5 --modes fused exact "${real[@]}" 2>&1 | quiet | tail -12
+echo "[$(( $(date +%s) - start )) s] latency done"
+timeout "$(left 560)" python3 experiments/bench_render.py --backends polytope mjx --batches 100 --mjx-batch 8 \
+  --repeats 2 --out "$OUT" --tag gpu --shared "$SAMPLES" 2>&1 | quiet | tail -20
+echo "[$(( $(date +%s) - start )) s] render benchmark done"
+ls -la "$OUT"
