@@ -19,7 +19,8 @@ quiet() { tr '\r' '\n' | grep -v "step/s\]$\|obj/s\]$\|s/obj\]$\|s/step\]$\|it/s
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/device.txt"
 timeout $((TRAIN_DEADLINE + 60)) python3 experiments/train_gpu.py --run /tmp/run --deadline "$TRAIN_DEADLINE" \
   --seconds 100000 --epochs "$EPOCHS" --states "$STATES" --seg-only-epochs 1 --warmup-epochs 1 \
-  --validation-every 10 --checkpoint-every 400 --keep-checkpoints 1 --fps fused --export /tmp/export 2>&1 \
+  --validation-every 10 --checkpoint-every 400 --keep-checkpoints 1 --fps fused --input-frame "${INPUT_FRAME:-level}" \
+  --export /tmp/export 2>&1 \
   | quiet | tee "$OUT/train_log.txt" | tail -40
 (cd /tmp && tar -cf "$OUT/export.tar" export && tar -cf - run | split -b 15M - "$OUT/run.tar.part-")
 echo "[$(( $(date +%s) - start )) s] training done"

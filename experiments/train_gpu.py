@@ -49,6 +49,8 @@ def main() -> None:
     parser.add_argument("--data-preset", default=None, help="override the data preset (cpu for a smoke run)")
     parser.add_argument("--net", default=None, help="override the network preset")
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--input-frame", default=None, choices=("camera", "level"),
+                        help="network input frame (camera = the authors'; level = gravity-levelled camera frame)")
     parser.add_argument("--fps", default=None, help="sampling mode (exact|fused|strided); a runtime choice, the "
                         "weights do not depend on it")
     parser.add_argument("--states", type=int, default=None, help="joint states an object (preset: 20)")
@@ -78,6 +80,8 @@ def main() -> None:
     net_config = get_net_config(config.net)
     if args.fps:
         net_config = dataclasses.replace(net_config, fps=args.fps)
+    if args.input_frame:
+        net_config = dataclasses.replace(net_config, input_frame=args.input_frame)
     budget_s = args.seconds
     if args.deadline is not None:
         budget_s = min(budget_s, args.deadline - (time.perf_counter() - began))

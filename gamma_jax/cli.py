@@ -121,11 +121,14 @@ def cmd_predict(args: argparse.Namespace) -> int:
     path = Path(args.cloud)
     try:
         loaded = np.load(path, allow_pickle=False)
+        rotations = None
         if isinstance(loaded, np.ndarray):  # a plain .npy of points
             points = loaded
         else:
             with loaded:
                 points = np.asarray(loaded["points"])
+                if "camera_rotation" in loaded.files:
+                    rotations = np.asarray(loaded["camera_rotation"], np.float64).reshape(-1, 3, 3)
     except (OSError, ValueError, KeyError, EOFError) as err:
         raise ValueError(f"{path}: not a cloud file with a 'points' array ({err})") from None
     if points.ndim not in (2, 3) or points.shape[-1] != 3:
@@ -134,8 +137,16 @@ def cmd_predict(args: argparse.Namespace) -> int:
     samples = range(len(clouds)) if args.sample is None else [args.sample]
     if args.sample is not None and not 0 <= args.sample < len(clouds):
         raise ValueError(f"{path}: --sample {args.sample} out of range (the file holds {len(clouds)} clouds)")
+    from gamma_jax.data.frames import up_in_camera
+
+    if args.up is not None:
+        ups = np.broadcast_to(np.asarray(args.up, np.float64), (len(clouds), 3))
+    elif rotations is not None and len(rotations) == len(clouds):
+        ups = up_in_camera(rotations)
+    else:
+        ups = [None] * len(clouds)
     predictor = load_predictor(args.checkpoint)
-    estimates = [predict(clouds[i], predictor, _infer_config(args.infer)).to_dict() for i in samples]
+    estimates = [predict(clouds[i], predictor, _infer_config(args.infer), up=ups[i]).to_dict() for i in samples]
     out = {"cloud": str(path), "checkpoint": predictor.source, "samples": list(samples), "estimates": estimates}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
@@ -261,6 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("--checkpoint", default=None, help="default: the shipped assets/checkpoints/gamma_gpu")
     pred.add_argument("--sample", type=int, default=None, help="only this cloud of the file")
     pred.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    pred.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                      help="world up in the camera frame (default: from the file's camera_rotation); "
+                           "level-frame networks need it")
     pred.add_argument("--out", required=True)
     pred.set_defaults(func=cmd_predict)
 

@@ -14,6 +14,7 @@ def run_demo(category: str = "cabinet", seed: int = 0, out: str | Path = "out/de
              checkpoint=None) -> dict:
     """Run the demo into `out`; returns a JSON-able summary (object, converted parts, pictures, estimate, errors)."""
     from gamma_jax.data.config import cpu_config
+    from gamma_jax.data.frames import up_in_camera
     from gamma_jax.data.generate import render_scene
     from gamma_jax.eval.metrics import evaluate_sample
     from gamma_jax.eval.modeling import samples_from_arrays
@@ -45,7 +46,7 @@ def run_demo(category: str = "cabinet", seed: int = 0, out: str | Path = "out/de
     arrays = render_scene(scene, jax.random.key(seed), 1, 1, render)
     arrays.update(category=obj.category, object=obj.name, diagonal=2 * scene.radius)
     sample = next(samples_from_arrays(arrays))
-    estimate = predict(sample["points"], predictor)
+    estimate = predict(sample["points"], predictor, up=up_in_camera(sample["camera_rotation"]))
     scored = evaluate_sample(estimate, sample)
     picture = plot_prediction(sample, estimate, out / f"{folder.name}_prediction.png",
                               title=f"{obj.category}: predicted (solid) vs true (dashed) axes")

@@ -195,6 +195,6 @@ def test_samples_from_shards_and_predict_fn_errors(scenes, tmp_path):
     results = evaluate_modeling(views, oracle_predict_fn(views))
     assert results["per_category"]["cabinet"]["ap75"] == pytest.approx(100.0)
     with pytest.raises(ValueError, match="expected"):
-        evaluate_modeling(views, lambda points: (points,))
+        evaluate_modeling(views, lambda points, up: (points,))
     with pytest.raises(KeyError):
         evaluate_modeling([scenes[2]], oracle_predict_fn(views))

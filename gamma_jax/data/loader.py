@@ -23,6 +23,7 @@ from gamma_jax.data.shards import ShardError, read_shard
 from gamma_jax.objects.types import ALL_CATEGORIES
 
 POINT_KEYS = ("points", "cls", "instance", "offset", "projection", "direction")
+CAMERA_KEY = "camera_rotation"  # (S, 3, 3) world-from-camera, kept when the source has it (for the input frame)
 DTYPES = {"points": np.float32, "cls": np.int8, "instance": np.int8, "offset": np.float32,
           "projection": np.float32, "direction": np.float32}
 
@@ -66,10 +67,13 @@ def load_shard_dir(directory: str | os.PathLike) -> ArticulationData:
             raise ShardError(f"{path}: clouds of {shard['points'].shape[1]} points, but {paths[0]} has "
                              f"{parts[0]['points'].shape[1]}; all shards of a dataset need the same N")
         parts.append({key: shard[key].astype(DTYPES[key]) for key in POINT_KEYS})
+        if CAMERA_KEY in shard:
+            parts[-1][CAMERA_KEY] = shard[CAMERA_KEY].astype(np.float32)
         samples = shard["points"].shape[0]
         objects += [str(shard["object"])] * samples
         categories += [str(shard["category"])] * samples
-    arrays = {key: np.concatenate([p[key] for p in parts]) for key in POINT_KEYS}
+    keys = POINT_KEYS + ((CAMERA_KEY,) if all(CAMERA_KEY in p for p in parts) else ())
+    arrays = {key: np.concatenate([p[key] for p in parts]) for key in keys}
     return _with_indices(arrays, categories, objects, str(directory))
 
 
@@ -86,6 +90,10 @@ def from_arrays(arrays: Mapping[str, np.ndarray], source: str = "memory") -> Art
             raise ValueError(f"{source}: {key} has shape {stacked[key].shape}, points {stacked['points'].shape}")
     if not np.isfinite(stacked["points"]).all():
         raise ValueError(f"{source}: points contain NaN or inf")
+    if CAMERA_KEY in arrays:
+        stacked[CAMERA_KEY] = np.asarray(arrays[CAMERA_KEY], np.float32)
+        if stacked[CAMERA_KEY].shape != (samples, 3, 3):
+            raise ValueError(f"{source}: {CAMERA_KEY} has shape {stacked[CAMERA_KEY].shape}, expected ({samples}, 3, 3)")
 
     def names(key):
         value = np.asarray(arrays.get(key, "unknown"))
@@ -104,6 +112,19 @@ def _with_indices(arrays, categories, objects, source) -> ArticulationData:
     arrays["category"] = np.array([lookup_c[c] for c in categories], np.int32)
     arrays["object"] = np.array([lookup_o[o] for o in objects], np.int32)
     return ArticulationData(arrays, category_names, object_names, source)
+
+
+def in_input_frame(data: ArticulationData, frame: str) -> ArticulationData:
+    """The clouds and vector targets in the network's input frame ("camera" or "level", gamma_jax.data.frames);
+    the camera rotations are used up here and dropped, so batches hold only per-point arrays."""
+    from gamma_jax.data.frames import arrays_in_frame
+
+    try:
+        arrays = arrays_in_frame(data.arrays, frame)
+    except ValueError as err:
+        raise ValueError(f"{data.source}: {err}") from None
+    arrays = {key: value for key, value in arrays.items() if key != CAMERA_KEY}
+    return dataclasses.replace(data, arrays=arrays)
 
 
 def steps_per_epoch(data: ArticulationData, batch_size: int) -> int:

@@ -1,7 +1,9 @@
 """The articulation-modeling benchmark: labelled views -> batched network outputs -> clustering -> metrics.
 
-`predict_fn` maps a batch of clouds (B, N, 3) in metres (camera frame) to per-point outputs in metres: a tuple
-`(seg_logits, offset, projection, direction[, point_features])` or a mapping with those keys. It runs once per batch
+`predict_fn(points, up)` maps a batch of clouds (B, N, 3) in metres (camera frame) and their world-up directions in
+the camera frame (B, 3) (None when the samples carry no camera rotation; level-frame networks need them) to
+per-point outputs in metres, camera frame: a tuple `(seg_logits, offset, projection, direction[, point_features])`
+or a mapping with those keys. It runs once per batch
 (one jitted call for many clouds); clustering and scoring run per cloud on the host. The network works in the
 authors' normalised frame, so its predict_fn denormalises lengths (gamma_jax.data.normalize) before returning.
 
@@ -20,12 +22,13 @@ from typing import Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from gamma_jax.data.frames import up_in_camera
 from gamma_jax.eval.metrics import IOU_THRESHOLD, SampleResult, aggregate, evaluate_sample
 from gamma_jax.infer.cluster import InferConfig, estimate_articulation, estimate_batch
 from gamma_jax.infer.estimate import ArticulationEstimate
 
 OUTPUT_KEYS = ("seg_logits", "offset", "projection", "direction", "point_features")
-PredictFn = Callable[[np.ndarray], "tuple | Mapping"]
+PredictFn = Callable[[np.ndarray, "np.ndarray | None"], "tuple | Mapping"]
 EstimateCallback = Callable[[Mapping, ArticulationEstimate, SampleResult], None]
 
 
@@ -82,7 +85,7 @@ def oracle_predict_fn(samples: Iterable[Mapping], logit: float = 10.0) -> Predic
     its float32 points, so batches may come in any order); an unknown cloud raises KeyError."""
     table = {_cloud_key(sample["points"]): oracle_outputs(sample, logit) for sample in samples}
 
-    def predict(points_batch):
+    def predict(points_batch, up=None):
         rows = []
         for points in np.asarray(points_batch):
             key = _cloud_key(points)
@@ -95,12 +98,13 @@ def oracle_predict_fn(samples: Iterable[Mapping], logit: float = 10.0) -> Predic
 
 
 def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: InferConfig = InferConfig(),
-                          workers: int = 1) -> tuple[list[ArticulationEstimate], float, float]:
-    """(estimates, network seconds, clustering seconds) for a batch of clouds (B, N, 3) in metres; `workers` > 1
-    clusters the clouds in that many threads (DBSCAN's neighbour search and inner loop run without the GIL)."""
+                          workers: int = 1, up=None) -> tuple[list[ArticulationEstimate], float, float]:
+    """(estimates, network seconds, clustering seconds) for a batch of clouds (B, N, 3) in metres (`up`: their
+    world-up directions in the camera frame, or None); `workers` > 1 clusters the clouds in that many threads
+    (DBSCAN's neighbour search and inner loop run without the GIL)."""
     points_batch = np.asarray(points_batch, np.float32)
     start = time.perf_counter()
-    outputs = unpack_outputs(predict_fn(points_batch))  # np.asarray waits for the device
+    outputs = unpack_outputs(predict_fn(points_batch, up))  # np.asarray waits for the device
     network_s = time.perf_counter() - start
     start = time.perf_counter()
     if workers > 1:
@@ -114,6 +118,14 @@ def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: 
         estimates = estimate_batch(points_batch, outputs["seg_logits"], outputs["offset"], outputs["projection"],
                                    outputs["direction"], config=infer_config, point_features=outputs["point_features"])
     return estimates, network_s, time.perf_counter() - start
+
+
+def batch_up(batch: Sequence[Mapping]) -> np.ndarray | None:
+    """The world-up direction in each sample's camera frame (B, 3), or None unless every sample has its
+    `camera_rotation` (world-from-camera)."""
+    if not all("camera_rotation" in sample for sample in batch):
+        return None
+    return up_in_camera(np.stack([sample["camera_rotation"] for sample in batch]))
 
 
 def _batches(samples: Iterable[Mapping], batch_size: int) -> Iterator[list[Mapping]]:
@@ -145,7 +157,8 @@ def evaluate_modeling(samples: Iterable[Mapping], predict_fn: PredictFn, *, infe
     clustering_s = 0.0
     for batch in _batches(samples, batch_size):
         estimates, network_s, cluster_s = predict_articulations(np.stack([s["points"] for s in batch]), predict_fn,
-                                                                infer_config=infer_config, workers=workers)
+                                                                infer_config=infer_config, workers=workers,
+                                                                up=batch_up(batch))
         network_times.append((len(batch), network_s))
         clustering_s += cluster_s
         for sample, estimate in zip(batch, estimates):

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from gamma_jax.data.frames import input_rotation, rotate_vectors
 from gamma_jax.data.normalize import denormalize_lengths, normalize_cloud
 from gamma_jax.infer.cluster import InferConfig, estimate_articulation
 from gamma_jax.infer.estimate import ArticulationEstimate
@@ -35,23 +36,33 @@ class Predictor:
     variables: dict
     source: str
 
-    def __call__(self, points) -> dict[str, np.ndarray]:
-        """seg_logits, offset, projection, direction, point_features (numpy, metres), batched like `points`."""
+    def __call__(self, points, up=None) -> dict[str, np.ndarray]:
+        """seg_logits, offset, projection, direction, point_features (numpy, metres, camera frame), batched like
+        `points`. `up`: the world's up direction in the camera frame, (3,) or (B, 3); needed by networks that take
+        gravity-levelled clouds (`net_config.input_frame == "level"`), ignored by camera-frame ones."""
         checked = check_cloud(points, self.net_config, max_abs=RAW_LIMIT_M)  # shape, dtype, NaN/inf, too few points
         single = checked.ndim == 2
         batch = checked[None] if single else checked
-        outputs = jax.device_get(_network(self.net_config)(self.variables, jnp.asarray(batch)))
+        if up is not None and self.net_config.input_frame == "level":
+            up = np.asarray(up, np.float64)
+            if up.shape not in ((3,), (batch.shape[0], 3)):
+                raise ValueError(f"up must have shape (3,) or ({batch.shape[0]}, 3), got {up.shape}")
+        rotation = input_rotation(self.net_config.input_frame, up, batch.shape[:1])
+        outputs = jax.device_get(_network(self.net_config)(self.variables, jnp.asarray(batch), jnp.asarray(rotation)))
         return {key: value[0] for key, value in outputs.items()} if single else outputs
 
 
 @functools.lru_cache(maxsize=4)
 def _network(net_config: NetConfig):
-    def run(variables, points):
-        normalised, _, scale = normalize_cloud(points)
+    def run(variables, points, rotation):
+        # rotation: input-from-camera (B, 3, 3); the vector outputs turn back with its transpose
+        normalised, _, scale = normalize_cloud(rotate_vectors(points, rotation))
         out = forward(net_config, variables, normalised, train=False)
-        return {"seg_logits": out.seg_logits, "offset": denormalize_lengths(out.offset, scale),
-                "projection": denormalize_lengths(out.projection, scale), "direction": out.direction,
-                "point_features": out.point_features}
+        back = rotation.swapaxes(-1, -2)
+        return {"seg_logits": out.seg_logits,
+                "offset": rotate_vectors(denormalize_lengths(out.offset, scale), back),
+                "projection": rotate_vectors(denormalize_lengths(out.projection, scale), back),
+                "direction": rotate_vectors(out.direction, back), "point_features": out.point_features}
     return jax.jit(run)
 
 
@@ -78,14 +89,16 @@ def default_checkpoint() -> Path:
     return SHIPPED_CHECKPOINTS[0]
 
 
-def predict(points, predictor: Predictor, infer_config: InferConfig = InferConfig()) -> ArticulationEstimate:
-    """One cloud (N, 3) in metres -> its ArticulationEstimate (parts, joint types, axes, origins, confidences)."""
-    outputs = predictor(points)
+def predict(points, predictor: Predictor, infer_config: InferConfig = InferConfig(), *,
+            up=None) -> ArticulationEstimate:
+    """One cloud (N, 3) in metres (camera frame) -> its ArticulationEstimate (parts, joint types, axes, origins,
+    confidences), in the camera frame. `up`: the world's up in the camera frame, for level-frame networks."""
+    outputs = predictor(points, up=up)
     return estimate_articulation(np.asarray(points, np.float32), outputs["seg_logits"], outputs["offset"],
                                  outputs["projection"], outputs["direction"], config=infer_config,
                                  point_features=outputs["point_features"])
 
 
 def predict_fn(predictor: Predictor):
-    """`evaluate_modeling`'s predict_fn: a batch of clouds -> the network's outputs in metres."""
-    return lambda points: predictor(points)
+    """`evaluate_modeling`'s predict_fn: a batch of clouds (and their up vectors) -> the network's outputs in metres."""
+    return lambda points, up=None: predictor(points, up=up)

@@ -78,12 +78,15 @@ class NetConfig:
     fps_strided_ratio: int = 2
     ball_query: str = "auto"  # "cumsum" on GPU, "top_k" elsewhere; same indices, see sampling.ball_query
     max_pairs: int = 1 << 26  # most (cloud, query, point) triples one ball-query / 3-NN step holds in memory
+    input_frame: str = "camera"  # "camera" (authors) | "level": gravity-levelled camera frame (gamma_jax.data.frames)
 
     def __post_init__(self):
         if self.fps not in FPS_MODES:
             raise ValueError(f"fps must be one of {FPS_MODES}, got {self.fps!r}")
         if self.ball_query not in BALL_QUERY_METHODS:
             raise ValueError(f"ball_query must be one of {BALL_QUERY_METHODS}, got {self.ball_query!r}")
+        if self.input_frame not in ("camera", "level"):
+            raise ValueError(f"input_frame must be 'camera' or 'level', got {self.input_frame!r}")
         if len(self.fp_mlps) != len(self.sa_levels):
             raise ValueError(f"need one FP MLP per SA level: {len(self.fp_mlps)} vs {len(self.sa_levels)}")
         previous = self.num_points

@@ -116,6 +116,7 @@ def load_checkpoint(path: str | os.PathLike, expected: NetConfig | None = None) 
 
 def _architecture(net: dict) -> dict:
     """A saved NetConfig dict without the fields that only choose how sampling is computed (fps mode, ...)."""
+    net = {"input_frame": "camera", **net}  # configs saved before the field existed were camera-frame networks
     return {k: v for k, v in net.items() if k not in RUNTIME_FIELDS}
 
 

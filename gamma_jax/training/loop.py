@@ -20,7 +20,8 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
-from gamma_jax.data.loader import ArticulationData, epoch_batches, eval_batches, load_dataset, steps_per_epoch
+from gamma_jax.data.loader import (ArticulationData, epoch_batches, eval_batches, in_input_frame, load_dataset,
+                                    steps_per_epoch)
 from gamma_jax.model.config import NetConfig
 from gamma_jax.model.config import get_config as get_net_config
 from gamma_jax.model.network import ArticulationNet
@@ -83,6 +84,8 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
     net_config = net_config or get_net_config(config.net)
     train_data = _as_data(train_data if train_data is not None else config.data.train_dir)
     validation_data = _as_data(validation_data if validation_data is not None else config.data.validation_dir)
+    train_data = in_input_frame(train_data, net_config.input_frame)
+    validation_data = in_input_frame(validation_data, net_config.input_frame)
     for data in (train_data, validation_data):
         if data.num_points < net_config.min_points:
             raise ValueError(f"{data.source}: clouds of {data.num_points} points, but the network's first level "
