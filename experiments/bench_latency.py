@@ -23,25 +23,29 @@ import jax
 import numpy as np
 
 from gamma_jax.data.config import get_config as get_data_config
+from gamma_jax.data.frames import up_in_camera
 from gamma_jax.data.online import render_pool
 from gamma_jax.infer.cluster import InferConfig, estimate_articulation
 from gamma_jax.infer.predict import load_predictor, predict
 from gamma_jax.provenance import device_description, git_commit
 
 
-def clouds_to_time(num_points: int, objects: int, shared: str | None, backend: str) -> list[tuple[str, np.ndarray]]:
-    """(label, cloud) pairs: one view of each procedural unseen-instance object, two of each real object."""
+def clouds_to_time(num_points: int, objects: int, shared: str | None, backend: str) -> list[tuple]:
+    """(label, cloud, up) triples (up: the world's up in the camera frame): one view of each procedural
+    unseen-instance object, two of each real object."""
     config = get_data_config("gpu")
     render = dataclasses.replace(config.render, num_points=num_points, backend=backend)
     config = dataclasses.replace(config, states=1, views=1, render=render)
     pool = render_pool(config, "unseen-instances", limit=objects, progress=False)
-    clouds = [(f"{cat}/{name}", points) for cat, name, points in zip(pool["category"], pool["object"], pool["points"])]
+    clouds = [(f"{cat}/{name}", points, up) for cat, name, points, up in
+              zip(pool["category"], pool["object"], pool["points"], up_in_camera(pool["camera_rotation"]))]
     if shared:
         from gamma_jax.eval.benchmark import folder_samples
 
         folders = sorted(p for p in Path(shared).iterdir() if (p / "mobility.urdf").exists())
         for sample in folder_samples(folders, 1, 2, seed=0, render=render):
-            clouds.append((f"real/{Path(str(sample['object'])).name}", np.asarray(sample["points"])))
+            clouds.append((f"real/{Path(str(sample['object'])).name}", np.asarray(sample["points"]),
+                           up_in_camera(sample["camera_rotation"])))
     return clouds
 
 
@@ -53,17 +57,17 @@ def percentiles(seconds: list[float]) -> dict:
 def time_mode(checkpoint, fps: str, clouds, repeats: int, infer_config: InferConfig) -> dict:
     predictor = load_predictor(checkpoint, fps=fps)
     start = time.perf_counter()
-    predict(clouds[0][1], predictor, infer_config)
+    predict(clouds[0][1], predictor, infer_config, up=clouds[0][2])
     compile_s = time.perf_counter() - start
     total, network, clustering, parts = [], [], [], []
-    for _, cloud in clouds:
-        predict(cloud, predictor, infer_config)  # warm this cloud's host-side paths
+    for _, cloud, up in clouds:
+        predict(cloud, predictor, infer_config, up=up)  # warm this cloud's host-side paths
         for _ in range(repeats):
             start = time.perf_counter()
-            estimate = predict(cloud, predictor, infer_config)
+            estimate = predict(cloud, predictor, infer_config, up=up)
             total.append(time.perf_counter() - start)
             start = time.perf_counter()
-            out = predictor(cloud)
+            out = predictor(cloud, up=up)
             network.append(time.perf_counter() - start)
             start = time.perf_counter()
             estimate_articulation(np.asarray(cloud, np.float32), out["seg_logits"], out["offset"],
@@ -110,7 +114,7 @@ def main() -> None:
     report = {"device": device_description(), "date": datetime.date.today().isoformat(), "commit": git_commit(),
               "checkpoint": predictor.source, "net": predictor.net_config.name,
               "num_points": predictor.net_config.num_points, "clouds": len(clouds),
-              "cloud_kinds": sorted({label.split("/")[0] for label, _ in clouds}), "repeats": args.repeats,
+              "cloud_kinds": sorted({label.split("/")[0] for label, _, _ in clouds}), "repeats": args.repeats,
               "command": "python experiments/bench_latency.py " + " ".join(
                   f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
                   if v not in (None, False) and k not in ("quick", "modes")) + " --modes " + " ".join(args.modes),
