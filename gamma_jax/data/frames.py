@@ -27,6 +27,8 @@ def check_input_frame(frame: str) -> None:
 def up_in_camera(camera_rotation) -> np.ndarray:
     """The world's up direction in the camera frame, from world-from-camera rotations (..., 3, 3)."""
     rotation = np.asarray(camera_rotation, np.float64)
+    if rotation.shape[-2:] != (3, 3):
+        raise ValueError(f"camera rotations must be (..., 3, 3), got shape {rotation.shape}")
     return rotation[..., 2, :]  # R^T e_z = the last row of R
 
 

@@ -122,8 +122,8 @@ def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: 
 
 def batch_up(batch: Sequence[Mapping]) -> np.ndarray | None:
     """The world-up direction in each sample's camera frame (B, 3), or None unless every sample has its
-    `camera_rotation` (world-from-camera)."""
-    if not all("camera_rotation" in sample for sample in batch):
+    `camera_rotation` (world-from-camera, 3 x 3)."""
+    if not all(np.shape(sample.get("camera_rotation")) == (3, 3) for sample in batch):
         return None
     return up_in_camera(np.stack([sample["camera_rotation"] for sample in batch]))
 
