@@ -51,6 +51,9 @@ def main() -> None:
     parser.add_argument("--batch-size", type=int, default=None)
     parser.add_argument("--input-frame", default=None, choices=("camera", "level"),
                         help="network input frame (camera = the authors'; level = gravity-levelled camera frame)")
+    parser.add_argument("--init-from", default=None,
+                        help="warm start: a new run from this checkpoint's weights (fresh Adam, this schedule)")
+    parser.add_argument("--learning-rate", type=float, default=None, help="peak learning rate of the schedule")
     parser.add_argument("--fps", default=None, help="sampling mode (exact|fused|strided); a runtime choice, the "
                         "weights do not depend on it")
     parser.add_argument("--states", type=int, default=None, help="joint states an object (preset: 20)")
@@ -60,6 +63,7 @@ def main() -> None:
     config = get_train_config("gpu")
     overrides = {"epochs": args.epochs, "seg_only_epochs": args.seg_only_epochs, "warmup_epochs": args.warmup_epochs,
                  "checkpoint_every": args.checkpoint_every,
+                 "learning_rate": args.learning_rate,
                  "keep_checkpoints": args.keep_checkpoints, "net": args.net, "batch_size": args.batch_size}
     config = dataclasses.replace(config, **{k: v for k, v in overrides.items() if v is not None})
     if args.data_preset:
@@ -86,12 +90,18 @@ def main() -> None:
     if args.deadline is not None:
         budget_s = min(budget_s, args.deadline - (time.perf_counter() - began))
         print(f"training budget {budget_s:.0f} s", flush=True)
+    init_variables = None
+    if args.init_from:
+        from gamma_jax.training.checkpoint import load_checkpoint
+
+        init_config, init_variables = load_checkpoint(args.init_from, expected=net_config)
+        print(f"warm start from {args.init_from}", flush=True)
     result = fit(config, args.run, net_config=net_config, train_data=train, validation_data=validation,
-                 time_budget_s=budget_s)
+                 time_budget_s=budget_s, init_variables=init_variables)
     history = result.history
     summary = {"step": int(result.state.step), "epochs_done": len(history), "epochs_planned": config.epochs,
                "finished": not result.interrupted, "resumed_from": result.resumed_from,
-               "render_s": render_s, "train_samples": train.num_samples,
+               "render_s": render_s, "init_from": args.init_from, "train_samples": train.num_samples,
                "validation_samples": validation.num_samples, "device": device_description(),
                "commit": git_commit(), "last_epoch": history[-1] if history else None}
     print(json.dumps(summary, indent=1), flush=True)

@@ -12,7 +12,10 @@ COMMIT_ENV = "GAMMA_JAX_COMMIT"  # set it where the checkout has no .git (e.g. a
 
 
 def git_commit() -> str:
-    """The checkout's commit (with '+dirty' when tracked files changed), else $GAMMA_JAX_COMMIT, else 'unknown'."""
+    """$GAMMA_JAX_COMMIT when set (a copied tree whose .git is stale or absent, e.g. on the GPU machine), else the
+    checkout's commit (with '+dirty' when tracked files changed), else 'unknown'."""
+    if os.environ.get(COMMIT_ENV):
+        return os.environ[COMMIT_ENV]
     repo = Path(__file__).resolve().parents[1]
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True)
@@ -20,7 +23,7 @@ def git_commit() -> str:
                                capture_output=True, text=True, check=True)
         return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.CalledProcessError):
-        return os.environ.get(COMMIT_ENV, "unknown")
+        return "unknown"
 
 
 def device_description() -> str:

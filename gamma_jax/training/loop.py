@@ -70,15 +70,31 @@ def evaluate(eval_step, state: TrainState, data: ArticulationData, batch_size: i
     return result
 
 
+def warm_started(state, variables: dict, parallel):
+    """`state` with the params and BatchNorm statistics of `variables` (same tree structure and shapes required)."""
+    def placed(name):
+        fresh, given = getattr(state, name), variables.get(name, {})
+        if jax.tree_util.tree_structure(fresh) != jax.tree_util.tree_structure(given):
+            raise ValueError(f"init_variables[{name!r}] does not have this network's structure")
+        for a, b in zip(jax.tree_util.tree_leaves(fresh), jax.tree_util.tree_leaves(given)):
+            if a.shape != b.shape:
+                raise ValueError(f"init_variables[{name!r}]: a leaf of shape {b.shape}, the network wants {a.shape}")
+        return jax.device_put(given, parallel.replicated)
+
+    return state.replace(params=placed("params"), batch_stats=placed("batch_stats"))
+
+
 def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfig | None = None,
         train_data: ArticulationData | str | os.PathLike | None = None,
         validation_data: ArticulationData | str | os.PathLike | None = None,
         stop_after_steps: int | None = None, time_budget_s: float | None = None, devices=None,
+        init_variables: dict | None = None,
         progress: bool = True) -> FitResult:
     """Train (or resume) under `out_dir`. Data default to `config.data`'s directories; `net_config` to the
     `config.net` preset; `stop_after_steps` stops after that many steps without saving (a simulated kill);
     `time_budget_s` stops cleanly once that much time has passed, saving a checkpoint first (for time-boxed
-    machines: the next call resumes from it)."""
+    machines: the next call resumes from it). `init_variables` ({"params", "batch_stats"}) warm-starts a new run
+    from trained weights with a fresh optimiser and this config's schedule (ignored when resuming)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     net_config = net_config or get_net_config(config.net)
@@ -105,6 +121,8 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
     resumed_from = None if state is None else int(state.step)
     if state is None:
         state = create_state(model, tx, init_key, train_data.num_points, parallel)
+        if init_variables is not None:  # a warm start: these weights, a fresh optimiser and schedule
+            state = warm_started(state, init_variables, parallel)
     (out_dir / CONFIG_JSON).write_text(json.dumps({**configs, "commit": git_commit(), "device": device_description(),
                                                    "resumed_from": resumed_from}, indent=1))
     train_step = make_train_step(model, tx, config, parallel)
