@@ -104,3 +104,26 @@ def test_level_frame_predictor_returns_camera_frame_outputs():
         predictor(cloud)
     with pytest.raises(ValueError, match="shape"):
         predictor(cloud, up=np.ones(2))
+
+
+def test_predict_command_with_a_level_frame_checkpoint(tmp_path, capsys):
+    """`gamma-jax predict` feeds a level-frame network the up vector from the file's camera_rotation (or --up),
+    and says what is missing for a bare cloud."""
+    from gamma_jax.cli import main
+    from gamma_jax.model.config import cpu_config
+    from gamma_jax.model.network import init_model
+    from gamma_jax.training.checkpoint import save_inference_checkpoint
+
+    net = dataclasses.replace(cpu_config(), num_points=512, input_frame="level")
+    checkpoint = save_inference_checkpoint(tmp_path / "level", net, init_model(net, jax.random.key(0)), {"test": 1})
+    rng = np.random.default_rng(6)
+    points = rng.uniform(-0.4, 0.4, (512, 3)).astype(np.float32) + np.array([0, 0, 2.0], np.float32)
+    np.savez(tmp_path / "cloud.npz", points=points, camera_rotation=random_cameras(1, seed=7)[0])
+    assert main(["predict", str(tmp_path / "cloud.npz"), "--checkpoint", str(checkpoint),
+                 "--out", str(tmp_path / "p.json")]) == 0
+    np.save(tmp_path / "bare.npy", points)
+    assert main(["predict", str(tmp_path / "bare.npy"), "--checkpoint", str(checkpoint),
+                 "--out", str(tmp_path / "q.json")]) == 2
+    assert "pass `up`" in capsys.readouterr().err
+    assert main(["predict", str(tmp_path / "bare.npy"), "--checkpoint", str(checkpoint), "--up", "0", "-1", "0",
+                 "--out", str(tmp_path / "r.json")]) == 0

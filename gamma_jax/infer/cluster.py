@@ -49,13 +49,14 @@ class InferConfig:
     trim_deg: float = 30.0  # principal estimator: inliers within this (folded) angle of the first estimate
     origin_estimator: str = "median"  # "median" (authors) | "orthogonal_median"
     full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
+    projection_weight: float = 1.0  # weight of the axis-foot coordinates p + v in the DBSCAN feature (authors: 1)
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
             raise ValueError(f"axis_estimator {self.axis_estimator!r}: expected one of {AXIS_ESTIMATORS}")
         if self.origin_estimator not in ORIGIN_ESTIMATORS:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
-        if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0:
+        if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0:
             raise ValueError(f"invalid InferConfig {self}")
 
     def min_samples(self, num_points: int) -> int:
@@ -175,7 +176,8 @@ def estimate_articulation(points, seg_logits, offset, projection, direction, *, 
         return empty_estimate(point_class, f"no moving points: all {n} points were predicted static"
                               + ("" if finite.all() else f" or had non-finite outputs ({np.sum(~finite)})"))
     centre, scale = (np.asarray(x, np.float64) for x in cloud_frame(points[finite]))
-    feature6 = np.concatenate([points + projection - centre, points + offset - centre], axis=1) / scale
+    feature6 = np.concatenate([config.projection_weight * (points + projection - centre), points + offset - centre],
+                              axis=1) / scale
     min_samples = config.min_samples(n)
     groups = [np.flatnonzero(moving & (point_class == c)) for c in (REVOLUTE, PRISMATIC)] if config.per_class \
         else [np.flatnonzero(moving)]
