@@ -5,8 +5,9 @@
 Renders views of the first `--limit` objects of the **validation** split (never a test split: the sweep chooses
 clustering settings), runs the network once per view, then scores the same outputs with (a) the network's
 segmentation and vectors, (b) true segmentation + predicted vectors, (c) predicted segmentation + true vectors
-(offset, projection, direction), and (d) a sweep of DBSCAN eps and of the weight of the axis-foot coordinates
-p + v in the clustering feature. Writes diagnose.json and diagnose.md (config, seed, commit, device).
+(offset, projection, direction), and (d) DBSCAN on subsets of at most K points a class (InferConfig.max_cluster_points; 0 = all, the authors), with
+the clustering time per cloud, and (e) a sweep of DBSCAN eps and of the weight of the axis-foot coordinates p + v in
+the clustering feature. Writes diagnose.json and diagnose.md (config, seed, commit, device).
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ def mixed_predict_fn(table: dict, segmentation: str, vectors: str):
 
 def row(name: str, results: dict) -> dict:
     return {"variant": name, **{k: results["average"][k] for k in KEYS},
+            "clustering_ms": 1e3 * results["timing"]["clustering_s_per_cloud"],
             "per_category_ap75": {c: m["ap75"] for c, m in results["per_category"].items()}}
 
 
@@ -65,9 +67,13 @@ def main() -> None:
     samples = list(samples_from_arrays(render_pool(data, "validation", limit=args.limit)))
     table = {_cloud_key(s["points"]): (predictor(s["points"], up=np.asarray(s["camera_rotation"])[2]),
                                        oracle_outputs(s)) for s in samples}
-    rows = [row("network (authors' clustering)", evaluate_modeling(samples, mixed_predict_fn(table, "net", "net"))),
+    rows = [row("network (default clustering)", evaluate_modeling(samples, mixed_predict_fn(table, "net", "net"))),
             row("true segmentation + network vectors", evaluate_modeling(samples, mixed_predict_fn(table, "true", "net"))),
             row("network segmentation + true vectors", evaluate_modeling(samples, mixed_predict_fn(table, "net", "true")))]
+    for max_points in (0, 4000, 1000, 500):
+        config = InferConfig(max_cluster_points=max_points)
+        rows.append(row(f"DBSCAN on at most {max_points or 'all'} points a class",
+                        evaluate_modeling(samples, mixed_predict_fn(table, "net", "net"), infer_config=config)))
     for weight, eps in itertools.product((0.0, 0.5, 1.0), (0.05, 0.075, 0.1, 0.15)):
         config = InferConfig(eps=eps, projection_weight=weight)
         rows.append(row(f"clustering eps {eps}, p+v weight {weight}",
@@ -83,11 +89,11 @@ def main() -> None:
     lines = [f"# Modeling error by stage ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`, checkpoint `{report['checkpoint']}`; "
              f"{len(samples)} views of the first {args.limit} validation objects (seed {data.seed}).", "",
-             "| variant | AP75 | type % | axis deg | origin (diag-2 x 100) | " + " | ".join(
-                 f"AP75 {c}" for c in categories) + " |", "|---" * (5 + len(categories)) + "|"]
+             "| variant | AP75 | type % | axis deg | origin (diag-2 x 100) | clustering ms/cloud | " + " | ".join(
+                 f"AP75 {c}" for c in categories) + " |", "|---" * (6 + len(categories)) + "|"]
     for r in rows:
         lines.append(f"| {r['variant']} | {r['ap75']:.1f} | {r['type_acc']:.1f} | {r['axis_err_deg']:.2f} | "
-                     f"{r['origin_err_norm']:.2f} | " + " | ".join(f"{r['per_category_ap75'][c]:.1f}"
+                     f"{r['origin_err_norm']:.2f} | {r['clustering_ms']:.1f} | " + " | ".join(f"{r['per_category_ap75'][c]:.1f}"
                                                             for c in categories) + " |")
     (out / "diagnose.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -219,3 +219,28 @@ def test_principal_axis_beats_median_on_noisy_directions_with_outliers():
     assert np.mean(errors["principal"]) < 3.0
     assert np.mean(errors["principal"]) < 0.3 * np.mean(errors["median"])
     assert signs_right == 20
+
+
+def test_subsampled_dbscan_matches_full_dbscan_on_separated_parts():
+    """DBSCAN on a fixed 1000-point subset, then nearest-core assignment, gives the same partition as DBSCAN on all
+    points for well-separated parts, keeps far outliers as noise, and is plain DBSCAN below the limit."""
+    from sklearn.cluster import DBSCAN
+    from sklearn.metrics import adjusted_rand_score
+
+    from gamma_jax.infer.cluster import dbscan_labels
+
+    rng = np.random.default_rng(0)
+    centres = np.array([[0, 0, 0, 0, 0, 0], [1, 0, 0, 1, 0, 0], [0, 1, 0, 0, 0, 1]], float)
+    blobs = np.concatenate([c + 0.03 * rng.normal(size=(2500, 6)) for c in centres])
+    outliers = rng.uniform(3, 5, size=(20, 6))
+    features = np.concatenate([blobs, outliers])
+    full = DBSCAN(eps=0.1, min_samples=100).fit_predict(features)
+    sub = dbscan_labels(features, 0.1, 100, 1000)
+    assert len(np.unique(sub[sub >= 0])) == 3
+    assert adjusted_rand_score(full, sub) > 0.99
+    assert np.all(sub[-20:] == -1)
+    small = features[::10]
+    np.testing.assert_array_equal(dbscan_labels(small, 0.1, 10, 1000), DBSCAN(eps=0.1, min_samples=10).fit_predict(small))
+    np.testing.assert_array_equal(dbscan_labels(features, 0.1, 100, 0), full)  # 0: all points, the authors'
+    with pytest.raises(ValueError, match="InferConfig"):
+        InferConfig(max_cluster_points=-1)

@@ -8,16 +8,19 @@ vmap-able) and gives the same answer on numpy input.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 MIN_SCALE = 1e-6  # a cloud of one repeated point gets scale 1e-6, not a division by zero
 
 
 def cloud_frame(points):
-    """(centre (..., 3), scale (...)) of clouds (..., N, 3): bounding-box centre and largest side."""
-    lo = jnp.min(points, axis=-2)
-    hi = jnp.max(points, axis=-2)
+    """(centre (..., 3), scale (...)) of clouds (..., N, 3): bounding-box centre and largest side. Numpy input is
+    computed in numpy (host-side clustering must not round-trip through the accelerator)."""
+    xp = np if isinstance(points, np.ndarray) else jnp
+    lo = xp.min(points, axis=-2)
+    hi = xp.max(points, axis=-2)
     centre = 0.5 * (lo + hi)
-    scale = jnp.maximum(jnp.max(hi - lo, axis=-1), MIN_SCALE)
+    scale = xp.maximum(xp.max(hi - lo, axis=-1), MIN_SCALE)
     return centre, scale
 
 

@@ -15,6 +15,11 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
   spread of the feet along the axis (a door's height) does not leak into the perpendicular coordinates.
 - `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
   classes stays one part).
+- `max_cluster_points` (default 1000; 0 = all points, the authors): DBSCAN runs on a fixed subset of a class's
+  moving points with `min_samples` scaled alike, and the rest take their nearest core point's label. On validation
+  clouds of 10000 points it gave the same AP75 / axis / origin as full DBSCAN at a quarter of the time
+  (experiments/results/diagnose_modeling).
+- `projection_weight`: the weight of p + v in the feature (authors 1; the validation sweep found no clear gain).
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -28,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import numpy as np
 from sklearn.cluster import DBSCAN
+from sklearn.neighbors import NearestNeighbors
 
 from gamma_jax.data.normalize import cloud_frame
 from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
@@ -50,13 +56,15 @@ class InferConfig:
     origin_estimator: str = "median"  # "median" (authors) | "orthogonal_median"
     full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
     projection_weight: float = 1.0  # weight of the axis-foot coordinates p + v in the DBSCAN feature (authors: 1)
+    max_cluster_points: int = 1000  # DBSCAN on at most this many points of a class (0: all, as the authors)
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
             raise ValueError(f"axis_estimator {self.axis_estimator!r}: expected one of {AXIS_ESTIMATORS}")
         if self.origin_estimator not in ORIGIN_ESTIMATORS:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
-        if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0:
+        if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0 \
+                or self.max_cluster_points < 0:
             raise ValueError(f"invalid InferConfig {self}")
 
     def min_samples(self, num_points: int) -> int:
@@ -154,6 +162,24 @@ def _make_part(indices, joint_type, points, probs, point_class, offset, projecti
     )
 
 
+def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points: int) -> np.ndarray:
+    """DBSCAN labels (-1 noise) of `features` (M, F). Above `max_points` rows (0: never), DBSCAN runs on a fixed
+    subset of `max_points` rows with `min_samples` scaled by the same fraction (the density threshold is kept), and
+    every row takes the label of its nearest core point of the subset when that lies within `eps`, else noise.
+    DBSCAN's neighbour lists grow with the square of a part's size, so this bounds a 10000-point cloud's cost."""
+    count = len(features)
+    if not max_points or count <= max_points:
+        return DBSCAN(eps=eps, min_samples=min_samples).fit_predict(features)
+    subset = np.sort(np.random.default_rng(0).choice(count, max_points, replace=False))
+    scaled = max(2, int(round(min_samples * max_points / count)))
+    model = DBSCAN(eps=eps, min_samples=scaled).fit(features[subset])
+    core = model.core_sample_indices_
+    if len(core) == 0:
+        return np.full(count, -1, np.int64)
+    distance, nearest = NearestNeighbors(n_neighbors=1).fit(features[subset][core]).kneighbors(features)
+    return np.where(distance[:, 0] <= eps, model.labels_[core][nearest[:, 0]], -1)
+
+
 def estimate_articulation(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
                           point_features=None) -> ArticulationEstimate:
     """Parts of one cloud from per-point outputs, all (N, 3) in metres (camera frame); `seg_logits` unnormalised
@@ -185,7 +211,7 @@ def estimate_articulation(points, seg_logits, offset, projection, direction, *, 
     for group in groups:
         if len(group) < min_samples:
             continue
-        labels = DBSCAN(eps=config.eps, min_samples=min_samples).fit_predict(feature6[group])
+        labels = dbscan_labels(feature6[group], config.eps, min_samples, config.max_cluster_points)
         for label in np.unique(labels[labels >= 0]):
             indices = group[labels == label]
             votes = np.bincount(point_class[indices], minlength=3)[1:]
