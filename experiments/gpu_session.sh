@@ -5,15 +5,17 @@
 #   2. cloud-to-model latency with the new weights (experiments/bench_latency.py);
 #   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present;
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> bash experiments/gpu_session.sh
+# Budget (H100, 2026-12-13): rendering the 328 training objects x 40 views takes ~180 s of TRAIN_DEADLINE, the first
+# epoch ~80 s (compile), later epochs of 13120 clouds ~18 s; latency needs ~120 s (two FPS modes compile), the render
+# benchmark ~60 s. Keep TRAIN_DEADLINE + 60 + LATENCY_SECONDS + RENDER_SECONDS under the 600 s command limit.
 set -uo pipefail
 : "${OUT:?set OUT}"
-TRAIN_DEADLINE=${TRAIN_DEADLINE:-400}
+TRAIN_DEADLINE=${TRAIN_DEADLINE:-330}
 EPOCHS=${EPOCHS:-12}
 STATES=${STATES:-8}
 SAMPLES=${SAMPLES:-.samples}  # holds partnet_mobility_samples/ (../shared does not travel to the device)
 export PYTHONUNBUFFERED=1
 start=$(date +%s)
-left() { echo $(( ${1} - ($(date +%s) - start) )); }
 quiet() { tr '\r' '\n' | grep -v "step/s\]$\|obj/s\]$\|s/obj\]$\|s/step\]$\|it/s\]$"; }
 
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/device.txt"
@@ -28,10 +30,10 @@ echo "[$(( $(date +%s) - start )) s] training done"
 # latency on the real cabinet 46236 too (7236 would spend 45 s in CoACD first)
 real=(); if [ -d "$SAMPLES/partnet_mobility_samples/46236" ]; then
   mkdir -p /tmp/real && ln -sfn "$PWD/$SAMPLES/partnet_mobility_samples/46236" /tmp/real/46236 && real=(--shared /tmp/real); fi
-timeout "$(left 470)" python3 experiments/bench_latency.py --checkpoint /tmp/export --out "$OUT" --objects 6 \
+timeout "${LATENCY_SECONDS:-120}" python3 experiments/bench_latency.py --checkpoint /tmp/export --out "$OUT" --objects 6 \
   --repeats 5 --modes fused exact "${real[@]}" 2>&1 | quiet | tail -12
 echo "[$(( $(date +%s) - start )) s] latency done"
-timeout "$(left 560)" python3 experiments/bench_render.py --backends polytope mjx --batches 100 --mjx-batch 8 \
+timeout "${RENDER_SECONDS:-90}" python3 experiments/bench_render.py --backends polytope mjx --batches 100 --mjx-batch 8 \
   --repeats 2 --out "$OUT" --tag gpu --shared "$SAMPLES" 2>&1 | quiet | tail -20
 echo "[$(( $(date +%s) - start )) s] render benchmark done"
 ls -la "$OUT"
