@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One 10-minute GPU command that does a session's accelerator work, each step time-boxed, results under $OUT:
-#   1. train the gpu preset (experiments/train_gpu.py, fused FPS) until TRAIN_DEADLINE s after the start;
+#   1. train the gpu preset (experiments/train_gpu.py, fused FPS) until TRAIN_DEADLINE s after the start
+#      (INIT_FROM=assets/checkpoints/gamma_gpu LEARNING_RATE=5e-4 SEG_ONLY_EPOCHS=0 warm-starts a second schedule);
 #      export the inference checkpoint (export.tar) and the training run (run.tar.part-*);
 #   2. cloud-to-model latency with the new weights (experiments/bench_latency.py);
 #   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present;
@@ -22,7 +23,8 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/devic
 timeout $((TRAIN_DEADLINE + 60)) python3 experiments/train_gpu.py --run /tmp/run --deadline "$TRAIN_DEADLINE" \
   --seconds 100000 --epochs "$EPOCHS" --states "$STATES" --seg-only-epochs 1 --warmup-epochs 1 \
   --validation-every 10 --checkpoint-every 400 --keep-checkpoints 1 --fps fused --input-frame "${INPUT_FRAME:-level}" \
-  --export /tmp/export 2>&1 \
+  ${INIT_FROM:+--init-from "$INIT_FROM"} ${LEARNING_RATE:+--learning-rate "$LEARNING_RATE"} \
+  ${SEG_ONLY_EPOCHS:+--seg-only-epochs "$SEG_ONLY_EPOCHS"} --export /tmp/export 2>&1 \
   | quiet | tee "$OUT/train_log.txt" | tail -40
 (cd /tmp && tar -cf "$OUT/export.tar" export && tar -cf - run | split -b 15M - "$OUT/run.tar.part-")
 echo "[$(( $(date +%s) - start )) s] training done"
