@@ -242,3 +242,17 @@ def test_stopping_at_enough_hits_changes_nothing(scene, num_points):
         assert np.all(hits_early < hits_full)  # it really stopped early
     else:
         np.testing.assert_array_equal(hits_early, hits_full)
+
+
+def test_coarser_padding_changes_nothing(scene):
+    """The split-wide padding of the gpu data preset (one compiled program for most objects) renders exactly the
+    clouds of the default padding: padded rows are never hit."""
+    from gamma_jax.data.config import SPLIT_PADDING
+
+    config = dataclasses.replace(CONFIG, backend="polytope", num_points=512, chunk=256)
+    states = sample_states(jax.random.key(7), scene, 2)
+    keys = jax.random.split(jax.random.key(8), 2)
+    default = make_renderer(scene, config)(keys, states)
+    coarse = make_renderer(scene, dataclasses.replace(config, padding=SPLIT_PADDING))(keys, states)
+    for name, a, b in zip(*zip(*jax.tree_util.tree_leaves_with_path(default)), jax.tree.leaves(coarse)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=jax.tree_util.keystr(name))

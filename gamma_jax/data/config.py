@@ -10,7 +10,11 @@ import dataclasses
 
 from gamma_jax.objects.types import TRAINING_CATEGORIES, UNSEEN_CATEGORIES
 from gamma_jax.sim.camera import CameraRanges, Intrinsics
-from gamma_jax.sim.render import RenderConfig
+from gamma_jax.sim.render import Padding, RenderConfig
+
+# A split renders hundreds of objects x 100 views: one compiled program for nearly all of them (each new padded size
+# costs a 3-4 s compile on an H100; the default steps made ~6 sizes per 14 objects) beats the extra padded rows.
+SPLIT_PADDING = Padding(boxes=64, hulls=16, planes=64)
 
 SPLITS = ("train", "validation", "unseen-instances", "unseen-categories")
 
@@ -60,7 +64,7 @@ def gpu_config() -> DataConfig:
         states=20,
         views=5,
         render=RenderConfig(intrinsics=Intrinsics(448, 448), ranges=CameraRanges(), num_points=10000, chunk=8192,
-                            backend="polytope"),
+                            backend="polytope", padding=SPLIT_PADDING),
     )
 
 

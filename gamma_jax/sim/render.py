@@ -30,6 +30,19 @@ Backend = Literal["mjx", "native", "polytope"]
 
 
 @dataclasses.dataclass(frozen=True)
+class Padding:
+    """Granularity the polytope renderer pads scenes to, so objects of similar size share one compiled program.
+    Coarser steps mean fewer distinct programs (each compile costs seconds) and more padded rows per ray (the cast
+    costs milliseconds a batch): rendering many objects a few views each wants coarse steps."""
+
+    boxes: int = 16
+    hulls: int = 8
+    planes: int = 8
+    parts: int = 8
+    qpos: int = 16
+
+
+@dataclasses.dataclass(frozen=True)
 class RenderConfig:
     intrinsics: cam.Intrinsics = cam.Intrinsics()
     ranges: cam.CameraRanges = cam.CameraRanges()
@@ -39,6 +52,7 @@ class RenderConfig:
     # polytope backend: cast rays in the selection's order and stop at N object hits. The points and labels are
     # identical to casting every ray; only `num_hits` then counts the hits among the rays actually cast.
     stop_at_enough_hits: bool = True
+    padding: Padding = Padding()  # polytope backend: table sizes round up to these steps (content unaffected)
 
 
 class RenderError(ValueError):
@@ -165,17 +179,6 @@ def make_native_renderer(scene: Scene, config: RenderConfig):
     return render
 
 
-@dataclasses.dataclass(frozen=True)
-class Padding:
-    """Granularity the polytope renderer pads scenes to, so objects of similar size share one compiled program."""
-
-    boxes: int = 16
-    hulls: int = 8
-    planes: int = 8
-    parts: int = 8
-    qpos: int = 16
-
-
 def _round_up(value: int, step: int) -> int:
     return max(step, -(-value // step) * step)
 
@@ -219,10 +222,11 @@ def _split_tables(model: mujoco.MjModel, geoms: np.ndarray, padding: Padding):
     return tuple(tables), np.concatenate(row_geom).astype(np.int64)
 
 
-def make_polytope_renderer(scene: Scene, config: RenderConfig, padding: Padding = Padding()):
+def make_polytope_renderer(scene: Scene, config: RenderConfig, padding: Padding | None = None):
     """The exact polytope ray caster (boxes + convex meshes) on padded tables: host MuJoCo kinematics gives geom
     poses, one jitted program per padded size renders and labels the batch. Same content as the other backends."""
     model = scene.model
+    padding = config.padding if padding is None else padding
     table, row_geom = _split_tables(model, np.nonzero(scene.object_geom)[0], padding)
     real_rows = np.nonzero(row_geom >= 0)[0]
     geoms = row_geom[real_rows]
