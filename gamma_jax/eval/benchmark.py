@@ -124,7 +124,9 @@ def run_table_one(data_config, predictor, out_dir: str | Path, *, limit: int | N
     made = (f"Made by `{command}` " if command else "Made ") + (
         f"with checkpoint `{predictor.source}`, commit {git_commit()}, on {device_description()}; "
         f"{data_config.states} states x {data_config.views} views an object, "
-        f"{'all' if limit is None else f'the first {limit}'} objects of each split.")
+        f"{'all' if limit is None else f'the first {limit}'} objects of each split. Network input frame: "
+        + ("gravity-levelled (the camera's up is known, gamma_jax/data/frames.py; the authors feed the raw camera "
+           "frame)." if predictor.net_config.input_frame == "level" else "camera (as the authors)."))
     (out_dir / "table1.md").write_text("# Table I: articulation modeling\n\n" + made + "\n\n" + "\n\n".join(tables)
                                        + "\n")
     (out_dir / "summary.json").write_text(json.dumps({k: v["average"] for k, v in everything.items()}, indent=1,
