@@ -16,7 +16,6 @@ import numpy as np
 
 INPUT_FRAMES = ("camera", "level")
 VECTOR_KEYS = ("points", "offset", "projection", "direction")
-WORLD_UP = np.array([0.0, 0.0, 1.0])
 
 
 def check_input_frame(frame: str) -> None:

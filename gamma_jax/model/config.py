@@ -14,6 +14,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from gamma_jax.data.frames import check_input_frame
+
 FPS_MODES = ("exact", "fused", "strided")
 """How centroids are chosen (see `sampling.farthest_point_sample`). Measured on one H200 (experiments/bench_model.py,
 FPS 10000 -> 1024, B = 1 / 16; whole default network: train samples/s at B = 16, single-cloud inference ms):
@@ -85,8 +87,7 @@ class NetConfig:
             raise ValueError(f"fps must be one of {FPS_MODES}, got {self.fps!r}")
         if self.ball_query not in BALL_QUERY_METHODS:
             raise ValueError(f"ball_query must be one of {BALL_QUERY_METHODS}, got {self.ball_query!r}")
-        if self.input_frame not in ("camera", "level"):
-            raise ValueError(f"input_frame must be 'camera' or 'level', got {self.input_frame!r}")
+        check_input_frame(self.input_frame)
         if len(self.fp_mlps) != len(self.sa_levels):
             raise ValueError(f"need one FP MLP per SA level: {len(self.fp_mlps)} vs {len(self.sa_levels)}")
         previous = self.num_points
