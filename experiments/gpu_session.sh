@@ -4,11 +4,13 @@
 #      (INIT_FROM=assets/checkpoints/gamma_gpu LEARNING_RATE=5e-4 SEG_ONLY_EPOCHS=0 warm-starts a second schedule);
 #      export the inference checkpoint (export.tar) and the training run (run.tar.part-*);
 #   2. cloud-to-model latency with the new weights (experiments/bench_latency.py);
-#   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present;
+#   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present (RENDER_SECONDS=0
+#      skips it);
+#   4. with MODEL_SECONDS > 0, the network speed table (experiments/bench_model.py, fused and exact FPS);
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> bash experiments/gpu_session.sh
 # Budget (H100, 2026-12-13): rendering the 328 training objects x 40 views takes ~180 s of TRAIN_DEADLINE, the first
 # epoch ~80 s (compile), later epochs of 13120 clouds ~18 s; latency needs ~120 s (two FPS modes compile), the render
-# benchmark ~60 s. Keep TRAIN_DEADLINE + 60 + LATENCY_SECONDS + RENDER_SECONDS under the 600 s command limit.
+# benchmark ~60 s. Keep TRAIN_DEADLINE + 60 + LATENCY_SECONDS + RENDER_SECONDS + MODEL_SECONDS under the 600 s command limit.
 set -uo pipefail
 : "${OUT:?set OUT}"
 TRAIN_DEADLINE=${TRAIN_DEADLINE:-330}
@@ -35,7 +37,14 @@ real=(); if [ -d "$SAMPLES/partnet_mobility_samples/46236" ]; then
 timeout "${LATENCY_SECONDS:-120}" python3 experiments/bench_latency.py --checkpoint /tmp/export --out "$OUT" --objects 6 \
   --repeats 5 --modes fused exact "${real[@]}" 2>&1 | quiet | tail -12
 echo "[$(( $(date +%s) - start )) s] latency done"
-timeout "${RENDER_SECONDS:-90}" python3 experiments/bench_render.py --backends polytope mjx --batches 100 --mjx-batch 8 \
-  --repeats 2 --out "$OUT" --tag gpu --shared "$SAMPLES" 2>&1 | quiet | tail -20
-echo "[$(( $(date +%s) - start )) s] render benchmark done"
+if [ "${RENDER_SECONDS:-90}" -gt 0 ]; then
+  timeout "${RENDER_SECONDS:-90}" python3 experiments/bench_render.py --backends polytope mjx --batches 100 --mjx-batch 8 \
+    --repeats 2 --out "$OUT" --tag gpu --shared "$SAMPLES" 2>&1 | quiet | tail -20
+  echo "[$(( $(date +%s) - start )) s] render benchmark done"; fi
+# network speed table (train step B=16 and one-cloud inference, N=10000); saves after each mode, so a cut run keeps fused
+if [ "${MODEL_SECONDS:-0}" -gt 0 ]; then
+  mkdir -p "$OUT/bench_model"
+  timeout "$MODEL_SECONDS" python3 experiments/bench_model.py --modes fused exact --no-variants --repeats 5 \
+    --out "$OUT/bench_model" 2>&1 | quiet | tail -20
+  echo "[$(( $(date +%s) - start )) s] network benchmark done"; fi
 ls -la "$OUT"
