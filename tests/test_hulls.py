@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 import coacd
-from gamma_jax.objects import hulls
-from gamma_jax.objects.hulls import HullParams, concavity, piece_hulls, weld
+from gamma_jax.objects import hull_cache, hull_geometry
+from gamma_jax.objects.concavity import concavity, point_triangle_distance
+from gamma_jax.objects.hull_geometry import weld
+from gamma_jax.objects.hulls import HullParams, piece_hulls
 
 
 def box_mesh(size=(0.3, 0.2, 0.1), centre=(0.0, 0.0, 0.0)):
@@ -63,7 +65,7 @@ def test_point_triangle_distance_matches_dense_sampling():
     rng = np.random.default_rng(3)
     triangles = rng.normal(size=(40, 3, 3))
     points = rng.normal(size=(40, 3)) * 2
-    exact = hulls.point_triangle_distance(points, triangles)
+    exact = point_triangle_distance(points, triangles)
     u, v = np.meshgrid(np.linspace(0, 1, 301), np.linspace(0, 1, 301))
     inside = (u + v) <= 1
     u, v = u[inside], v[inside]
@@ -73,7 +75,7 @@ def test_point_triangle_distance_matches_dense_sampling():
         assert d <= sampled + 1e-12 and sampled - d < 0.02
     unit = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]] * 3, float)
     probes = np.array([[0.25, 0.25, 0.7], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]])  # over the face, past a corner, an edge
-    np.testing.assert_allclose(hulls.point_triangle_distance(probes, unit), [0.7, 1.0, np.sqrt(0.5)])
+    np.testing.assert_allclose(point_triangle_distance(probes, unit), [0.7, 1.0, np.sqrt(0.5)])
 
 
 def test_concavity_is_zero_for_convex_and_large_for_l_and_hollow_shapes():
@@ -95,7 +97,7 @@ def test_convex_piece_passes_as_one_outward_hull(tmp_path, no_coacd):
     hull = result.hulls[0]
     assert len(hull.vertices) == 8
     assert signed_volume(hull) == pytest.approx(0.3 * 0.2 * 0.1, rel=1e-9)
-    assert result.stats == hulls.HullStats()
+    assert result.stats == hull_cache.HullStats()
 
 
 def test_flat_quad_is_thickened_into_a_slab(tmp_path, no_coacd):
@@ -136,16 +138,16 @@ def test_big_hulls_are_capped_in_vertices_and_facet_corners(tmp_path, no_coacd):
     rng = np.random.default_rng(1)
     points = rng.normal(size=(400, 3))
     points /= np.linalg.norm(points, axis=1, keepdims=True)
-    sphere = hulls.convex_hull(points)
+    sphere = hull_geometry.convex_hull(points)
     result = piece_hulls(sphere.vertices, sphere.faces, label="ball", cache_dir=tmp_path)
     assert len(result.hulls) == 1 and 32 <= len(result.hulls[0].vertices) <= 64
     # A 64-sided prism: 128 vertices, two 64-corner caps -> <= 64 vertices, <= 20 corners a facet.
     angles = np.arange(64) * 2 * np.pi / 64
     ring = np.c_[np.cos(angles), np.sin(angles)]
-    prism = hulls.convex_hull(np.concatenate([np.c_[ring, np.zeros(64)], np.c_[ring, np.ones(64)]]))
+    prism = hull_geometry.convex_hull(np.concatenate([np.c_[ring, np.zeros(64)], np.c_[ring, np.ones(64)]]))
     capped = piece_hulls(prism.vertices, prism.faces, label="rod", cache_dir=tmp_path).hulls[0]
     assert len(capped.vertices) <= 64
-    assert hulls._excess_facet_vertices(capped, hulls.MAX_FACE_VERTICES).size == 0
+    assert hull_geometry._excess_facet_vertices(capped, hull_geometry.MAX_FACE_VERTICES).size == 0
     top = capped.vertices[:, 2] > 0.5
     assert 3 <= top.sum() <= 20
 
@@ -190,7 +192,7 @@ def test_concave_piece_goes_through_coacd_and_the_cache(tmp_path, monkeypatch):
 def test_corrupt_cache_file_is_recomputed(tmp_path):
     v, f = l_mesh()
     welded = weld(v, f)
-    path = tmp_path / f"{hulls.mesh_hash(*welded, HullParams())}.npz"
+    path = tmp_path / f"{hull_cache.mesh_hash(*welded, HullParams())}.npz"
     path.write_bytes(b"not a zip file")
     result = piece_hulls(v, f, label="L", cache_dir=tmp_path)
     assert result.stats.coacd_runs == 1 and len(result.hulls) >= 2
@@ -200,16 +202,16 @@ def test_corrupt_cache_file_is_recomputed(tmp_path):
 
 def test_cache_key_covers_mesh_and_coacd_params_only():
     v, f = l_mesh()
-    key = hulls.mesh_hash(v, f, HullParams())
-    assert key == hulls.mesh_hash(v.copy(), f.copy(), HullParams(detail_size=3.0, concavity_tolerance=0.1))
-    assert key != hulls.mesh_hash(v, f, HullParams(coacd_threshold=0.08))
+    key = hull_cache.mesh_hash(v, f, HullParams())
+    assert key == hull_cache.mesh_hash(v.copy(), f.copy(), HullParams(detail_size=3.0, concavity_tolerance=0.1))
+    assert key != hull_cache.mesh_hash(v, f, HullParams(coacd_threshold=0.08))
     moved = v.copy()
     moved[0, 0] += 1e-9
-    assert key != hulls.mesh_hash(moved, f, HullParams())
+    assert key != hull_cache.mesh_hash(moved, f, HullParams())
 
 
 def test_default_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("GAMMA_JAX_CACHE", str(tmp_path))
-    assert hulls.default_cache_dir() == tmp_path / "coacd"
+    assert hull_cache.default_cache_dir() == tmp_path / "coacd"
     monkeypatch.delenv("GAMMA_JAX_CACHE")
-    assert hulls.default_cache_dir().parts[-3:] == (".cache", "gamma_jax", "coacd")
+    assert hull_cache.default_cache_dir().parts[-3:] == (".cache", "gamma_jax", "coacd")

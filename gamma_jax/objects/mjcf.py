@@ -7,6 +7,8 @@ Model layout:
 - One hinge (revolute) or slide (prismatic) joint per Joint, named as the Joint, at the joint origin with the
   axis in the child body's frame; limited to [lower, upper] (radians / object units; `compiler.degree = False`)
   where both exist, unlimited otherwise; damping and frictionloss from the Joint, armature `params.armature`.
+  A range that excludes 0 (e.g. [0.2, 1.0]) gets `ref` = `Joint.start_value`, the nearer limit, and its body is
+  placed at that value, so qpos0 lies in the range and a joint value means what it means in the ArticulatedObject.
 - Geoms named f"{link}__g{i}" (so a ray-cast geom id maps back to its link, see `geom_link`): boxes and spheres
   stay primitives; cylinders become 16-sided prism meshes (mjx.ray skips cylinders); mesh pieces become the convex
   hulls of `hulls.piece_hulls` (<= 64 vertices each, `maxhullvert` 64 as a second guard), written to
@@ -41,7 +43,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from gamma_jax.objects.hulls import Hull, HullParams, HullStats, MAX_HULL_VERTICES, convex_hull, piece_hulls
+from gamma_jax.objects.hull_cache import HullStats
+from gamma_jax.objects.hull_geometry import MAX_HULL_VERTICES, Hull, convex_hull, hull_volume
+from gamma_jax.objects.hulls import HullParams, piece_hulls
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece
 
 MATERIAL_NAME = "gamma_object"
@@ -142,7 +146,7 @@ def convert(obj: ArticulatedObject, out_dir: str | os.PathLike, *, cache_dir: st
     """Write `out_dir/<name>.xml` and `out_dir/meshes/*.obj` for `obj`, reload and return the compiled model.
 
     Mesh pieces are decomposed on `workers` threads (default: one per CPU); CoACD results are cached in
-    `cache_dir` (default `hulls.default_cache_dir()`). Raises ConversionError for unusable input.
+    `cache_dir` (default `hull_cache.default_cache_dir()`). Raises ConversionError for unusable input.
     """
     start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -171,9 +175,10 @@ def convert(obj: ArticulatedObject, out_dir: str | os.PathLike, *, cache_dir: st
         if parent is None:
             body = spec.worldbody.add_body(name=link.name, pos=link.pose[:3, 3], quat=_quat(link.pose[:3, :3]))
         else:
-            relative = np.linalg.inv(obj.link(parent).pose) @ link.pose
-            body = bodies[parent].add_body(name=link.name, pos=relative[:3, 3], quat=_quat(relative[:3, :3]))
             joint = obj.joint_of(link.name)
+            placed = link.pose if joint is None else joint.motion(joint.start_value) @ link.pose  # body at qpos0
+            relative = np.linalg.inv(obj.link(parent).pose) @ placed
+            body = bodies[parent].add_body(name=link.name, pos=relative[:3, 3], quat=_quat(relative[:3, :3]))
             if joint is None:
                 notes.append(f"object {obj.name!r}: link {link.name!r} has no joint, welded to {parent!r}")
             else:
@@ -296,7 +301,7 @@ def _piece_geoms(obj, link: Link, index: int, piece: Piece, hull_params: HullPar
     if piece.kind == "cylinder":
         hull = _prism(*size)
         note = f"{where}: cylinder as a {CYLINDER_SIDES}-sided prism mesh (mjx.ray skips cylinders)"
-        return [_Geom("mesh", pose, piece.rgba, _hull_volume(hull), hull=hull)], [note], HullStats()
+        return [_Geom("mesh", pose, piece.rgba, hull_volume(hull), hull=hull)], [note], HullStats()
     if piece.kind != "mesh":
         raise ConversionError(f"{where}: unknown piece kind {piece.kind!r}")
     if piece.vertices is None or piece.faces is None:
@@ -305,7 +310,7 @@ def _piece_geoms(obj, link: Link, index: int, piece: Piece, hull_params: HullPar
         result = piece_hulls(piece.vertices, piece.faces, label=where, params=hull_params, cache_dir=cache_dir)
     except ValueError as error:
         raise ConversionError(str(error)) from None
-    geoms = [_Geom("mesh", pose, piece.rgba, _hull_volume(h), hull=h) for h in result.hulls]
+    geoms = [_Geom("mesh", pose, piece.rgba, hull_volume(h), hull=h) for h in result.hulls]
     return geoms, list(result.notes), result.stats
 
 
@@ -315,11 +320,6 @@ def _prism(radius: float, length: float) -> Hull:
     points = np.concatenate([np.c_[ring, np.full(CYLINDER_SIDES, -length / 2)],
                              np.c_[ring, np.full(CYLINDER_SIDES, length / 2)]])
     return convex_hull(points)
-
-
-def _hull_volume(hull: Hull) -> float:
-    tri = hull.vertices[hull.faces]
-    return float(abs(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()) / 6.0)
 
 
 def _new_spec(obj: ArticulatedObject, params: ConversionParams) -> mujoco.MjSpec:
@@ -347,6 +347,8 @@ def _add_joint(body, joint: Joint, link: Link, params: ConversionParams) -> None
     if joint.limited:
         added.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         added.range = [float(joint.lower), float(joint.upper)]
+        if joint.start_value != 0.0:  # the range excludes 0: start at (and place the body at) the nearer limit
+            added.ref = joint.start_value
     else:
         added.limited = mujoco.mjtLimited.mjLIMITED_FALSE
 

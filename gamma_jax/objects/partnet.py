@@ -23,19 +23,20 @@ Rules, in the order they are applied:
   their repairs as in urdf.py. Axes are given in the world frame at rest, origins are the child frame's world
   position. Orientation: the closed state is the limit nearest 0 (value 0 is the meshes' rest pose); when that is
   the upper limit (e.g. [-1.57, 0]) the axis and range are negated ([0, 1.57]), so opening always increases the
-  value. <dynamics> damping/friction are used when given; <mimic> is ignored.
+  value. A range that still excludes 0 (e.g. [0.2, 1.0]) is kept; the MJCF converter starts the joint at its
+  lower limit (Joint.start_value). <dynamics> damping/friction are used when given; <mimic> is ignored.
 - Labels come from semantics.txt ("link_name joint_kind label"; names with spaces are matched against the URDF's
   link names); a link it does not list takes its label from mobility_v2.json, else "body"; without semantics.txt
   every label comes from mobility_v2.json. Link and joint names with whitespace get '_' instead (noted).
 - Scale: native by default; `scale` multiplies, `target_diagonal` sets the bounding-box diagonal. Finally the
   object is put on the floor (ArticulatedObject.on_floor).
 Non-fatal repairs are collected as notes (load_partnet_with_notes); anything unreadable raises ObjectFormatError.
+Labels and metadata files are read in partnet_meta.py, link geometry in partnet_geometry.py.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import re
@@ -43,16 +44,13 @@ from pathlib import Path
 
 import numpy as np
 
-from gamma_jax.objects.obj_io import MeshFormatError, TriangleMesh, read_mesh
-from gamma_jax.objects.types import (ArticulatedObject, Joint, Link, Piece, canonical_category,
-                                     movable_label_family)
-from gamma_jax.objects.urdf import (ObjectFormatError, UrdfGeometry, UrdfJoint, UrdfModel, kinematic_tree,
-                                    parse_urdf, resolve_mesh_file)
+from gamma_jax.objects.partnet_geometry import link_pieces
+from gamma_jax.objects.partnet_meta import SEMANTIC_KINDS, cross_check_mobility, read_labels, read_meta, read_mobility
+from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, movable_label_family
+from gamma_jax.objects.urdf import ObjectFormatError, UrdfJoint, UrdfModel, kinematic_tree, parse_urdf
 
 __all__ = ["ObjectFormatError", "load_partnet", "load_partnet_with_notes"]
 
-_SEMANTIC_KINDS = {"hinge": ("revolute", "continuous"), "slider": ("prismatic",),
-                   "slider+": ("prismatic", "revolute", "continuous")}
 HELPER_LABEL = "helper"
 
 
@@ -74,15 +72,15 @@ def load_partnet_with_notes(folder: str | os.PathLike, *, scale: float | None = 
         raise ObjectFormatError(f"{folder}: not a folder")
     model = parse_urdf(folder / "mobility.urdf")
     notes = list(model.notes)
-    entries = _read_mobility(folder / "mobility_v2.json", notes)
-    labels = _labels(folder, [link.name for link in model.links], entries, notes)
-    name, category = _read_meta(folder, notes)
+    entries = read_mobility(folder / "mobility_v2.json", notes)
+    labels = read_labels(folder, [link.name for link in model.links], entries, notes)
+    name, category = read_meta(folder, notes)
     root, parent_joint, order = kinematic_tree(model, notes)
     world = _world_poses(root, parent_joint, order)
-    local_pieces, problems = _link_pieces(folder, model, order, notes)
+    local_pieces, problems = link_pieces(folder, model, order, notes)
     head = _group_heads(model, root, parent_joint, order, labels)
     links, joints, raw_axes = _assemble(model, order, head, world, local_pieces, problems, labels, notes)
-    _cross_check_mobility(folder / "mobility_v2.json", entries, raw_axes, world, world[head[root]], notes)
+    cross_check_mobility(folder / "mobility_v2.json", entries, raw_axes, world, world[head[root]], notes)
 
     obj = ArticulatedObject(name, category, tuple(links), tuple(joints), source=str(folder))
     if not any(link.pieces for link in obj.links):
@@ -94,103 +92,6 @@ def load_partnet_with_notes(folder: str | os.PathLike, *, scale: float | None = 
             raise ObjectFormatError(f"{model.path}: all geometry is a single point, cannot rescale")
         obj = obj.transformed(np.eye(4), target_diagonal / obj.diagonal())
     return _public_names(obj, notes).on_floor(), tuple(notes)
-
-
-# --- labels and metadata ----------------------------------------------------------------------------------------
-
-
-def _read_mobility(path: Path, notes: list[str]) -> list[dict]:
-    """mobility_v2.json entries (a list of dicts), [] when absent or unreadable (noted)."""
-    if not path.exists():
-        return []
-    try:
-        entries = json.loads(path.read_text(encoding="utf-8-sig", errors="replace"))
-    except (OSError, ValueError) as exc:
-        notes.append(f"{path}: not read ({type(exc).__name__}: {exc})")
-        return []
-    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
-        notes.append(f"{path}: not a list of link entries, not used")
-        return []
-    return entries
-
-
-def _mobility_labels(entries: list[dict]) -> dict[str, tuple[str, str]]:
-    """{link_name: (joint_kind, label)} from mobility_v2.json (link name 'link_<id>' unless given)."""
-    labels = {}
-    for entry in entries:
-        link = entry.get("link_name") or (f"link_{entry['id']}" if "id" in entry else "")
-        label = str(entry.get("name") or "").strip().replace(" ", "_")
-        if link and label:
-            labels[str(link)] = (str(entry.get("joint") or ""), label)
-    return labels
-
-
-def _labels(folder: Path, link_names: list[str], entries: list[dict], notes: list[str]) -> dict[str, tuple[str, str]]:
-    """{link: (joint_kind, label)}: semantics.txt, completed (or, when it is missing, replaced) by mobility_v2.json."""
-    path = folder / "semantics.txt"
-    fallback = _mobility_labels(entries)
-    if not path.exists():
-        if not fallback:
-            raise ObjectFormatError(f"{path}: file not found (and no mobility_v2.json labels to use instead)")
-        notes.append(f"{path}: file not found, labels taken from mobility_v2.json")
-        return {link: value for link, value in fallback.items() if link in link_names}
-    labels = _read_semantics(path, link_names, notes)
-    for link, (_, label) in labels.items():
-        other = fallback.get(link, ("", label))[1]
-        if movable_label_family(other) != movable_label_family(label):
-            notes.append(f"{path}: link {link!r} is {label!r} but mobility_v2.json calls it {other!r}; "
-                         f"{label!r} kept")
-    for link in link_names:
-        if link not in labels and link in fallback:
-            labels[link] = fallback[link]
-            notes.append(f"{path}: link {link!r} not listed, label {fallback[link][1]!r} from mobility_v2.json")
-    return labels
-
-
-def _read_semantics(path: Path, link_names: list[str], notes: list[str]) -> dict[str, tuple[str, str]]:
-    """semantics.txt -> {link_name: (joint_kind, label)}; a label with spaces is joined with '_'."""
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise ObjectFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    spaced = sorted((n for n in link_names if re.search(r"\s", n)), key=len, reverse=True)
-    entries: dict[str, tuple[str, str]] = {}
-    for line_no, line in enumerate(text.splitlines(), start=1):
-        stripped = line.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        name = next((n for n in spaced if re.match(re.escape(n) + r"\s", stripped)), None)
-        parts = [name] + stripped[len(name):].split() if name else stripped.split()
-        if len(parts) < 3:
-            notes.append(f"{path}: line {line_no}: expected 'link_name joint_kind label', got {line!r}, ignored")
-            continue
-        if parts[0] in entries:
-            notes.append(f"{path}: line {line_no}: link {parts[0]!r} listed again, first entry kept")
-            continue
-        entries[parts[0]] = (parts[1], "_".join(parts[2:]))
-    for listed in entries:
-        if listed not in link_names:
-            notes.append(f"{path}: link {listed!r} is not in mobility.urdf, ignored")
-    return entries
-
-
-def _read_meta(folder: Path, notes: list[str]) -> tuple[str, str]:
-    path = folder / "meta.json"
-    if not path.exists():
-        notes.append(f"{path}: not found, name from the folder, category 'unknown'")
-        return folder.name, "unknown"
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8-sig", errors="replace"))
-    except json.JSONDecodeError as exc:
-        raise ObjectFormatError(f"{path}: malformed JSON at line {exc.lineno}: {exc.msg}") from None
-    if not isinstance(meta, dict):
-        raise ObjectFormatError(f"{path}: expected a JSON object, got {type(meta).__name__}")
-    name = str(meta.get("anno_id") or meta.get("model_id") or folder.name)
-    model_cat = meta.get("model_cat")
-    if not isinstance(model_cat, str) or not model_cat.strip():
-        notes.append(f"{path}: no model_cat, category 'unknown'")
-        return name, "unknown"
-    return name, canonical_category(model_cat)
 
 
 # --- frames -------------------------------------------------------------------------------------------------
@@ -318,7 +219,7 @@ def _check_semantic_kind(model: UrdfModel, link: str, joint: UrdfJoint | None, l
                          label_of: dict[str, str], notes: list[str]) -> None:
     """Note a semantics.txt joint kind that disagrees with the URDF (a helper's joint counts for its child)."""
     kind = labels.get(link, ("", ""))[0]
-    expected = _SEMANTIC_KINDS.get(kind)
+    expected = SEMANTIC_KINDS.get(kind)
     actual = {"fixed"} if (joint is None or is_root) else {joint.type}
     if joint is not None and label_of.get(joint.parent) == HELPER_LABEL:
         helper_joint = next((j for j in model.joints if j.child == joint.parent), None)
@@ -349,103 +250,3 @@ def _public_names(obj: ArticulatedObject, notes: list[str]) -> ArticulatedObject
     joints = tuple(dataclasses.replace(j, name=name(j.name), parent=name(j.parent), child=name(j.child))
                    for j in obj.joints)
     return dataclasses.replace(obj, links=links, joints=joints)
-
-
-# --- geometry -------------------------------------------------------------------------------------------------
-
-
-def _link_pieces(folder: Path, model: UrdfModel, order: list[str],
-                 notes: list[str]) -> tuple[dict[str, list[Piece]], dict[str, list[str]]]:
-    """Each URDF link's pieces in its own frame (see the module docstring for which), and why pieces were skipped."""
-    files: dict[str, Path | None] = {}
-    meshes: dict[Path, TriangleMesh] = {}
-    pieces, problems = {}, {}
-    for name in order:
-        link = model.link(name)
-        where = f"{model.path}: link {name!r}"
-        visuals, collisions = (_keyed(g, files, folder, where, notes) for g in (link.visuals, link.collisions))
-        pieces[name], problems[name] = [], []
-        for g, path in _choose_geometry(visuals, collisions, where, notes):
-            if g.kind == "mesh" and path is None:
-                problem = f"{folder / g.filename.strip()}: link {name!r}: mesh file not found"
-            elif g.kind == "mesh" and _mesh(path, name, meshes).empty:
-                problem = f"{path}: link {name!r}: mesh has no faces"
-            else:
-                pieces[name].append(_piece(g, path, meshes))
-                continue
-            problems[name].append(problem)
-            notes.append(f"{problem}, piece skipped")
-    return pieces, problems
-
-
-def _keyed(geometries: tuple[UrdfGeometry, ...], files: dict[str, Path | None], folder: Path, where: str,
-           notes: list[str]) -> dict[tuple, tuple[UrdfGeometry, Path | None]]:
-    """{identity: (geometry, mesh file or None)}, first of each identity: same resolved file (or primitive), same
-    scale, same origin. `files` caches name resolution, so each repaired name is noted once."""
-    out = {}
-    for g in geometries:
-        if g.kind == "mesh" and g.filename not in files:
-            files[g.filename] = resolve_mesh_file(folder, g.filename, where, notes)
-        path = files.get(g.filename) if g.kind == "mesh" else None
-        identity = str(path) if path is not None else g.filename.strip()
-        out.setdefault((g.kind, identity, g.size, g.mesh_scale, np.round(g.pose, 9).tobytes()), (g, path))
-    return out
-
-
-def _choose_geometry(visuals: dict, collisions: dict, where: str, notes: list[str]) -> list:
-    """Union of visuals and collisions when they share pieces, else the visuals (or whichever list exists)."""
-    if not visuals or not collisions:
-        return list((visuals or collisions).values())
-    if not visuals.keys() & collisions.keys():
-        notes.append(f"{where}: visual and collision pieces differ; the {len(visuals)} visual piece(s) used")
-        return list(visuals.values())
-    for kind, twin, extra in (("visual", "collision", visuals.keys() - collisions.keys()),
-                              ("collision", "visual", collisions.keys() - visuals.keys())):
-        if extra:
-            notes.append(f"{where}: {len(extra)} {kind} piece(s) without a {twin} twin kept")
-    return list(visuals.values()) + [g for key, g in collisions.items() if key not in visuals]
-
-
-def _mesh(path: Path, link: str, meshes: dict[Path, TriangleMesh]) -> TriangleMesh:
-    if path not in meshes:
-        try:
-            meshes[path] = read_mesh(path)
-        except MeshFormatError as exc:
-            raise ObjectFormatError(f"{path}: link {link!r}: {exc.detail}") from None
-    return meshes[path]
-
-
-def _piece(g: UrdfGeometry, path: Path | None, meshes: dict[Path, TriangleMesh]) -> Piece:
-    """A Piece in the link frame (meshes already read into `meshes`)."""
-    rgba = g.rgba if g.rgba is not None else Piece.rgba
-    name = g.name or (Path(g.filename.strip().replace("\\", "/")).stem if g.filename else g.kind)
-    if g.kind != "mesh":
-        return Piece(g.kind, g.pose, size=g.size, name=name, rgba=rgba)
-    mesh = meshes[path]
-    vertices = mesh.vertices * np.asarray(g.mesh_scale)
-    faces = mesh.faces if np.prod(np.sign(g.mesh_scale)) > 0 else mesh.faces[:, ::-1].copy()  # mirrored: keep winding
-    return Piece("mesh", g.pose, vertices=vertices, faces=faces, name=name, source=g.filename.strip(), rgba=rgba)
-
-
-def _cross_check_mobility(path: Path, entries: list[dict], raw_axes: dict[str, np.ndarray],
-                          world: dict[str, np.ndarray], object_frame: np.ndarray, notes: list[str]) -> None:
-    """Compare mobility_v2.json's joint axes (object frame) with the URDF's; disagreements become notes."""
-    try:
-        for entry in entries:
-            link = str(entry.get("link_name") or f"link_{entry.get('id')}")
-            axis_data = (entry.get("jointData") or {}).get("axis")
-            if link not in raw_axes or not axis_data or entry.get("joint") not in _SEMANTIC_KINDS:
-                continue
-            direction = object_frame[:3, :3] @ np.asarray(axis_data["direction"], dtype=np.float64)
-            direction /= np.linalg.norm(direction)
-            cosine = float(direction @ raw_axes[link])
-            if not cosine >= math.cos(math.radians(1.0)):
-                notes.append(f"{path}: link {link!r}: axis differs from mobility.urdf (cosine {cosine:.4f})")
-            if entry["joint"] == "hinge":
-                point = object_frame[:3, :3] @ np.asarray(axis_data["origin"], dtype=np.float64) + object_frame[:3, 3]
-                offset = point - world[link][:3, 3]
-                distance = float(np.linalg.norm(offset - (offset @ raw_axes[link]) * raw_axes[link]))
-                if not distance <= 1e-3:
-                    notes.append(f"{path}: link {link!r}: hinge origin {distance:.4g} off the mobility.urdf axis")
-    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:
-        notes.append(f"{path}: not cross-checked ({type(exc).__name__}: {exc})")

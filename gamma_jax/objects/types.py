@@ -119,6 +119,24 @@ class Joint:
     def limited(self) -> bool:
         return self.lower is not None and self.upper is not None
 
+    @property
+    def start_value(self) -> float:
+        """The in-range value nearest the rest pose 0: 0 unless the range excludes it (PartNet has e.g. [0.2, 1.0]),
+        then the nearer limit. A converted model starts there (MJCF `ref`, so qpos0 lies inside the range)."""
+        return float(min(max(0.0, self.lower), self.upper)) if self.limited else 0.0
+
+    def motion(self, value: float) -> np.ndarray:
+        """4x4 world motion of the child link from rest at joint `value`: a turn about, or slide along, the axis."""
+        axis = np.asarray(self.axis, dtype=np.float64) / np.linalg.norm(self.axis)
+        motion = np.eye(4)
+        if self.type == "prismatic":
+            motion[:3, 3] = value * axis
+            return motion
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        motion[:3, :3] = np.eye(3) + math.sin(value) * k + (1 - math.cos(value)) * (k @ k)
+        motion[:3, 3] = self.origin - motion[:3, :3] @ np.asarray(self.origin, dtype=np.float64)
+        return motion
+
 
 @dataclasses.dataclass(frozen=True)
 class ArticulatedObject:
