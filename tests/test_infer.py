@@ -244,3 +244,32 @@ def test_subsampled_dbscan_matches_full_dbscan_on_separated_parts():
     np.testing.assert_array_equal(dbscan_labels(features, 0.1, 100, 0), full)  # 0: all points, the authors'
     with pytest.raises(ValueError, match="InferConfig"):
         InferConfig(max_cluster_points=-1)
+
+
+def test_near_axis_origin_undoes_shrunk_projections():
+    """A door whose predicted v are half the true ones (the network's hedge between hinge sides): the authors'
+    median of p + v lands mid-door, the near-axis estimator near the hinge; exact v give the hinge for both."""
+    from gamma_jax.infer.cluster import estimate_origin
+
+    rng = np.random.default_rng(3)
+    door = _panel(rng, 2000, (0.0, 0.6), (-0.4, 0.4), (1.0, 1.0))  # hinge line x = 0, z = 1, axis +y
+    axis = np.array([0.0, 1.0, 0.0])
+    true_v = np.stack([-door[:, 0], np.zeros(len(door)), np.zeros(len(door))], axis=1)
+    centroid = door.mean(axis=0)
+
+    def line_error(origin):
+        return float(np.hypot(origin[0], origin[2] - 1.0))
+
+    for name in ("median", "orthogonal_median", "near_axis"):
+        config = InferConfig(origin_estimator=name)
+        assert line_error(estimate_origin(door + true_v, axis, centroid, config, true_v)) < 1e-9
+    shrunk = 0.5 * true_v
+    median_error = line_error(estimate_origin(door + shrunk, axis, centroid, InferConfig(), shrunk))
+    near_error = line_error(estimate_origin(door + shrunk, axis, centroid, InferConfig(origin_estimator="near_axis"),
+                                            shrunk))
+    assert median_error == pytest.approx(0.15, abs=0.02)  # half of the median distance 0.3 from the hinge
+    assert near_error < 0.02 and near_error < median_error / 8
+    with pytest.raises(ValueError, match="projection vectors"):
+        estimate_origin(door + shrunk, axis, centroid, InferConfig(origin_estimator="near_axis"))
+    with pytest.raises(ValueError, match="InferConfig"):
+        InferConfig(origin_estimator="near_axis", near_axis_fraction=0.0)

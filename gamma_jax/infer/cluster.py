@@ -13,6 +13,11 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
   plain Gaussian noise without outliers it is a little less accurate than the median (the trim drops inliers).
 - `origin_estimator="orthogonal_median"`: the median of p + v after removing its component along the axis, so the
   spread of the feet along the axis (a door's height) does not leak into the perpendicular coordinates.
+- `origin_estimator="near_axis"`: the orthogonal median over only the `near_axis_fraction` of the part's points
+  whose predicted v (perpendicular to the axis) is shortest. Why: the network's projection vectors are shrunk
+  (median |v_pred| / |v_true| ~ 0.55 on validation revolute parts; it hedges between the two possible hinge sides of a
+  closed door), so the error of a foot p + v grows with the point's distance from the hinge; the points nearest
+  the hinge give the least biased feet (validation, true masks: line error 17.9 -> 6.7 in the paper's units).
 - `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
   classes stays one part).
 - `max_cluster_points` (default 1000; 0 = all points, the authors): DBSCAN runs on a fixed subset of a class's
@@ -40,7 +45,7 @@ from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_e
 from gamma_jax.kinematics import PRISMATIC, REVOLUTE
 
 AXIS_ESTIMATORS = ("median", "principal")
-ORIGIN_ESTIMATORS = ("median", "orthogonal_median")
+ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,7 +58,9 @@ class InferConfig:
     per_class: bool = True  # authors: DBSCAN separately within each predicted moving class
     axis_estimator: str = "median"  # "median" (authors) | "principal"
     trim_deg: float = 30.0  # principal estimator: inliers within this (folded) angle of the first estimate
-    origin_estimator: str = "median"  # "median" (authors) | "orthogonal_median"
+    origin_estimator: str = "median"  # "median" (authors) | "orthogonal_median" | "near_axis"
+    near_axis_fraction: float = 0.1  # near_axis: the fraction of a part's points with the shortest predicted v
+    near_axis_min_points: int = 10  # near_axis: but at least this many points (all when the part is smaller)
     full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
     projection_weight: float = 1.0  # weight of the axis-foot coordinates p + v in the DBSCAN feature (authors: 1)
     max_cluster_points: int = 1000  # DBSCAN on at most this many points of a class (0: all, as the authors)
@@ -64,7 +71,7 @@ class InferConfig:
         if self.origin_estimator not in ORIGIN_ESTIMATORS:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
         if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0 \
-                or self.max_cluster_points < 0:
+                or self.max_cluster_points < 0 or not 0 < self.near_axis_fraction <= 1 or self.near_axis_min_points < 1:
             raise ValueError(f"invalid InferConfig {self}")
 
     def min_samples(self, num_points: int) -> int:
@@ -124,10 +131,23 @@ def estimate_axis(directions: np.ndarray, config: InferConfig) -> np.ndarray:
     return median_axis(directions)
 
 
-def estimate_origin(feet: np.ndarray, axis: np.ndarray, centroid: np.ndarray, config: InferConfig) -> np.ndarray:
+def _near_axis(feet: np.ndarray, projections: np.ndarray, axis: np.ndarray, config: InferConfig) -> np.ndarray:
+    """The feet of the points whose predicted v, perpendicular to `axis`, is among the shortest."""
+    count = min(len(feet), max(config.near_axis_min_points, int(np.ceil(config.near_axis_fraction * len(feet)))))
+    perpendicular = projections - np.outer(projections @ axis, axis)
+    return feet[np.argsort(np.linalg.norm(perpendicular, axis=1), kind="stable")[:count]]
+
+
+def estimate_origin(feet: np.ndarray, axis: np.ndarray, centroid: np.ndarray, config: InferConfig,
+                    projections: np.ndarray | None = None) -> np.ndarray:
     """A point on the axis line from the predicted feet p + v (M, 3); returned as the line's point nearest
-    `centroid` (the part's centre), which does not change the line but makes the origin sit beside the part."""
-    if config.origin_estimator == "orthogonal_median":
+    `centroid` (the part's centre), which does not change the line but makes the origin sit beside the part.
+    `near_axis` needs the predicted v themselves (`projections`, M x 3)."""
+    if config.origin_estimator == "near_axis":
+        if projections is None or len(projections) != len(feet):
+            raise ValueError("origin_estimator 'near_axis' needs the part's projection vectors, one per foot")
+        feet = _near_axis(feet, projections, axis, config)
+    if config.origin_estimator in ("orthogonal_median", "near_axis"):
         along = (feet - centroid) @ axis
         point = np.median(feet - along[:, None] * axis, axis=0)
     else:
@@ -149,7 +169,7 @@ def _make_part(indices, joint_type, points, probs, point_class, offset, projecti
     n = len(points)
     centroid = np.median(points[indices] + offset[indices], axis=0)
     axis = estimate_axis(direction[indices], config)
-    origin = estimate_origin(points[indices] + projection[indices], axis, centroid, config)
+    origin = estimate_origin(points[indices] + projection[indices], axis, centroid, config, projection[indices])
     size_term = min(1.0, len(indices) / (config.full_size_fraction * n))
     return PartEstimate(
         joint_type=int(joint_type),
