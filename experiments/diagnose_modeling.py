@@ -6,8 +6,8 @@ Renders views of the first `--limit` objects of the **validation** split (never 
 clustering settings), runs the network once per view, then scores the same outputs with (a) the network's
 segmentation and vectors, (b) true segmentation + predicted vectors, (c) predicted segmentation + true vectors
 (offset, projection, direction), and (d) DBSCAN on subsets of at most K points a class (InferConfig.max_cluster_points; 0 = all, the authors), with
-the clustering time per cloud, and (e) a sweep of DBSCAN eps and of the weight of the axis-foot coordinates p + v in
-the clustering feature. Writes diagnose.json and diagnose.md (config, seed, commit, device).
+the clustering time per cloud, (e) a sweep of DBSCAN eps and of the weight of the axis-foot coordinates p + v in
+the clustering feature, and (f) the origin estimators (InferConfig.origin_estimator). Writes diagnose.json and diagnose.md (config, seed, commit, device).
 """
 
 from __future__ import annotations
@@ -77,6 +77,10 @@ def main() -> None:
     for weight, eps in itertools.product((0.0, 0.5, 1.0), (0.05, 0.075, 0.1, 0.15)):
         config = InferConfig(eps=eps, projection_weight=weight)
         rows.append(row(f"clustering eps {eps}, p+v weight {weight}",
+                        evaluate_modeling(samples, mixed_predict_fn(table, "net", "net"), infer_config=config)))
+    for estimator, fraction in (("orthogonal_median", None), ("near_axis", 0.05), ("near_axis", 0.1), ("near_axis", 0.25)):
+        config = InferConfig(origin_estimator=estimator, **({"near_axis_fraction": fraction} if fraction else {}))
+        rows.append(row(f"origin {estimator}" + (f" (nearest {fraction:.0%} of points)" if fraction else ""),
                         evaluate_modeling(samples, mixed_predict_fn(table, "net", "net"), infer_config=config)))
     report = {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
               "checkpoint": predictor.source, "split": "validation", "objects": args.limit, "views": args.views,

@@ -107,9 +107,9 @@ def _sensor(name: str):
 
 
 def _infer_config(name: str):
-    from gamma_jax.infer.cluster import InferConfig, robust_config
+    from gamma_jax.infer.cluster import INFER_PRESETS
 
-    return robust_config() if name == "robust" else InferConfig()
+    return INFER_PRESETS[name]()
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
@@ -271,7 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     pred.add_argument("cloud")
     pred.add_argument("--checkpoint", default=None, help="default: the shipped assets/checkpoints/gamma_gpu")
     pred.add_argument("--sample", type=int, default=None, help="only this cloud of the file")
-    pred.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    pred.add_argument("--infer", choices=("default", "authors", "robust"), default="default",
+                      help="clustering and voting preset (gamma_jax.infer.cluster.INFER_PRESETS)")
     pred.add_argument("--up", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                       help="world up in the camera frame (default: from the file's camera_rotation); "
                            "level-frame networks need it")
@@ -288,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     emod.add_argument("--config", choices=("cpu", "gpu"), default="gpu", help="render preset (size, points)")
     emod.add_argument("--backend", choices=("mjx", "native", "polytope"), default=None)
     emod.add_argument("--sensor", choices=("off", "realistic"), default="off")
-    emod.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    emod.add_argument("--infer", choices=("default", "authors", "robust"), default="default",
+                      help="clustering and voting preset (gamma_jax.infer.cluster.INFER_PRESETS)")
     emod.add_argument("--checkpoint", default=None)
     emod.add_argument("--cache-dir", default=None)
     emod.add_argument("--out", required=True)
@@ -300,7 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
     etab.add_argument("--views", type=int, default=None, help="override the preset's views a state")
     etab.add_argument("--backend", choices=("mjx", "native", "polytope"), default=None)
     etab.add_argument("--robustness", action="store_true", help="also under the sensor-realism switch")
-    etab.add_argument("--infer", choices=("authors", "robust"), default="authors")
+    etab.add_argument("--infer", choices=("default", "authors", "robust"), default="default",
+                      help="clustering and voting preset (gamma_jax.infer.cluster.INFER_PRESETS)")
     etab.add_argument("--seed", type=int, default=0)
     etab.add_argument("--checkpoint", default=None)
     etab.add_argument("--out", required=True)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from gamma_jax import kinematics
-from gamma_jax.infer import (ArticulationEstimate, InferConfig, PartEstimate, estimate_articulation, estimate_batch,
-                             robust_config)
+from gamma_jax.infer import (ArticulationEstimate, InferConfig, PartEstimate, authors_config, estimate_articulation,
+                             estimate_batch, robust_config)
 from gamma_jax.infer.cluster import median_axis, principal_axis
 
 
@@ -88,8 +88,8 @@ def scene():
     return synthetic_scene()
 
 
-@pytest.mark.parametrize("config", [InferConfig(), robust_config(), InferConfig(per_class=False)],
-                         ids=["authors", "robust", "joint-clustering"])
+@pytest.mark.parametrize("config", [InferConfig(), robust_config(), authors_config(), InferConfig(per_class=False)],
+                         ids=["default", "robust", "authors", "joint-clustering"])
 def test_noisy_oracle_finds_door_and_drawer(scene, config):
     estimate = estimate_articulation(scene["points"], *noisy_outputs(scene), config=config)
     assert estimate.message == ""
@@ -264,7 +264,7 @@ def test_near_axis_origin_undoes_shrunk_projections():
         config = InferConfig(origin_estimator=name)
         assert line_error(estimate_origin(door + true_v, axis, centroid, config, true_v)) < 1e-9
     shrunk = 0.5 * true_v
-    median_error = line_error(estimate_origin(door + shrunk, axis, centroid, InferConfig(), shrunk))
+    median_error = line_error(estimate_origin(door + shrunk, axis, centroid, authors_config(), shrunk))
     near_error = line_error(estimate_origin(door + shrunk, axis, centroid, InferConfig(origin_estimator="near_axis"),
                                             shrunk))
     assert median_error == pytest.approx(0.15, abs=0.02)  # half of the median distance 0.3 from the hinge

@@ -1,7 +1,8 @@
 """Clustering + voting: per-point network outputs of a cloud -> ArticulationEstimate (parts, joints, confidences)."""
 
-from gamma_jax.infer.cluster import InferConfig, estimate_articulation, estimate_batch, robust_config
+from gamma_jax.infer.cluster import (InferConfig, authors_config, estimate_articulation, estimate_batch,
+                                     robust_config)
 from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
 
 __all__ = ["ArticulationEstimate", "InferConfig", "PartEstimate", "empty_estimate", "estimate_articulation",
-           "estimate_batch", "robust_config"]
+           "estimate_batch", "robust_config", "authors_config"]

@@ -17,7 +17,8 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
   whose predicted v (perpendicular to the axis) is shortest. Why: the network's projection vectors are shrunk
   (median |v_pred| / |v_true| ~ 0.55 on validation revolute parts; it hedges between the two possible hinge sides of a
   closed door), so the error of a foot p + v grows with the point's distance from the hinge; the points nearest
-  the hinge give the least biased feet (validation, true masks: line error 17.9 -> 6.7 in the paper's units).
+  the hinge give the least biased feet. The default: on validation it halves the origin error (11.4 -> 5.7 in the
+  paper's units; 5 % / 10 % / 25 % of the points gave 5.8 / 5.7 / 6.2; experiments/results/diagnose_modeling).
 - `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
   classes stays one part).
 - `max_cluster_points` (default 1000; 0 = all points, the authors): DBSCAN runs on a fixed subset of a class's
@@ -50,7 +51,8 @@ ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 
 @dataclasses.dataclass(frozen=True)
 class InferConfig:
-    """Knobs of the clustering and voting. Defaults are the authors' (eps, min_samples 100 of 10000 points)."""
+    """Knobs of the clustering and voting. Defaults are the authors' (eps, min_samples 100 of 10000 points), except
+    the origin (near_axis: validation origin error 11.4 -> 5.7) and DBSCAN on a subset (max_cluster_points)."""
 
     eps: float = 0.1  # DBSCAN radius in normalised units
     min_samples_fraction: float = 0.01  # min_samples = max(min_samples_floor, round(fraction * N))
@@ -58,7 +60,7 @@ class InferConfig:
     per_class: bool = True  # authors: DBSCAN separately within each predicted moving class
     axis_estimator: str = "median"  # "median" (authors) | "principal"
     trim_deg: float = 30.0  # principal estimator: inliers within this (folded) angle of the first estimate
-    origin_estimator: str = "median"  # "median" (authors) | "orthogonal_median" | "near_axis"
+    origin_estimator: str = "near_axis"  # "near_axis" | "orthogonal_median" | "median" (authors)
     near_axis_fraction: float = 0.1  # near_axis: the fraction of a part's points with the shortest predicted v
     near_axis_min_points: int = 10  # near_axis: but at least this many points (all when the part is smaller)
     full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
@@ -78,9 +80,18 @@ class InferConfig:
         return max(int(self.min_samples_floor), int(round(self.min_samples_fraction * num_points)))
 
 
+def authors_config() -> InferConfig:
+    """The authors' inference exactly: full DBSCAN, median axis, median origin."""
+    return InferConfig(origin_estimator="median", max_cluster_points=0)
+
+
 def robust_config() -> InferConfig:
-    """The authors' clustering with the robust axis and origin estimators."""
+    """The default with the sign-blind principal axis and the orthogonal median origin (the session-2 robust
+    estimators; experiments/results/modeling_robust_estimator)."""
     return InferConfig(axis_estimator="principal", origin_estimator="orthogonal_median")
+
+
+INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": robust_config}
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
