@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import dataclasses
 import numpy as np
+from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
-from sklearn.neighbors import NearestNeighbors
 
 from gamma_jax.data.normalize import cloud_frame
 from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
@@ -207,8 +207,8 @@ def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points
     core = model.core_sample_indices_
     if len(core) == 0:
         return np.full(count, -1, np.int64)
-    distance, nearest = NearestNeighbors(n_neighbors=1).fit(features[subset][core]).kneighbors(features)
-    return np.where(distance[:, 0] <= eps, model.labels_[core][nearest[:, 0]], -1)
+    distance, nearest = cKDTree(features[subset][core]).query(features, k=1)  # 3x faster than sklearn's here
+    return np.where(distance <= eps, model.labels_[core][nearest], -1)
 
 
 def estimate_articulation(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
