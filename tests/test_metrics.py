@@ -143,11 +143,11 @@ def test_categories_average_and_no_nan_json(tmp_path):
     assert average["sign_acc"] == pytest.approx(50.0)  # door category has no matched part: left out
     assert average["origin_err_cm"] == pytest.approx(0.0, abs=1e-4)
     assert (average["n_samples"], average["n_parts"]) == (3, 5)
-    path = write_results_json({**summary, "n_clouds": 3}, tmp_path / "r.json", config=InferConfig(), seed=7,
+    path = write_results_json({**summary, "n_clouds": 3}, tmp_path / "r.json", config=InferConfig(eps=0.07), seed=7,
                               commit="abc", device="cpu")
     record = json.loads(path.read_text())
     assert record["per_category"]["drawer_unit"]["origin_err_norm"] is None
-    assert record["config"]["eps"] == 0.1 and record["seed"] == 7 and record["commit"] == "abc"
+    assert record["config"]["eps"] == 0.07 and record["seed"] == 7 and record["commit"] == "abc"
 
 
 @pytest.fixture(scope="module")

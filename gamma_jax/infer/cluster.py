@@ -25,7 +25,11 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
   moving points with `min_samples` scaled alike, and the rest take their nearest core point's label. On validation
   clouds of 10000 points it gave the same AP75 / axis / origin as full DBSCAN at a quarter of the time
   (experiments/results/diagnose_modeling).
-- `projection_weight`: the weight of p + v in the feature (authors 1; the validation sweep found no clear gain).
+- `eps` and `projection_weight` (the weight of p + v in the feature; authors 0.1 and 1): the default clusters on the
+  predicted centroids p + o alone with eps 0.05. The network's feet p + v are smeared across each door (it hedges
+  between the possible hinge sides), which joins neighbouring doors; in three validation sweeps (two checkpoints,
+  24 and 96 objects) this setting was the best or within 1 point of it, +2.5 to +5.5 AP75 over the authors'
+  (experiments/results/diagnose_modeling). The axis and origin still come from d and p + v.
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -51,10 +55,11 @@ ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 
 @dataclasses.dataclass(frozen=True)
 class InferConfig:
-    """Knobs of the clustering and voting. Defaults are the authors' (eps, min_samples 100 of 10000 points), except
-    the origin (near_axis: validation origin error 11.4 -> 5.7) and DBSCAN on a subset (max_cluster_points)."""
+    """Knobs of the clustering and voting. min_samples is the authors' (100 of 10000 points); the other defaults were
+    chosen on the validation split (module docstring): centroid-only DBSCAN feature with eps 0.05, the near-axis
+    origin, DBSCAN on a subset. `authors_config()` gives the authors' settings."""
 
-    eps: float = 0.1  # DBSCAN radius in normalised units
+    eps: float = 0.05  # DBSCAN radius in normalised units (authors: 0.1)
     min_samples_fraction: float = 0.01  # min_samples = max(min_samples_floor, round(fraction * N))
     min_samples_floor: int = 5
     per_class: bool = True  # authors: DBSCAN separately within each predicted moving class
@@ -64,7 +69,7 @@ class InferConfig:
     near_axis_fraction: float = 0.1  # near_axis: the fraction of a part's points with the shortest predicted v
     near_axis_min_points: int = 10  # near_axis: but at least this many points (all when the part is smaller)
     full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
-    projection_weight: float = 1.0  # weight of the axis-foot coordinates p + v in the DBSCAN feature (authors: 1)
+    projection_weight: float = 0.0  # weight of the axis-foot coordinates p + v in the DBSCAN feature (authors: 1)
     max_cluster_points: int = 1000  # DBSCAN on at most this many points of a class (0: all, as the authors)
 
     def __post_init__(self):
@@ -81,8 +86,8 @@ class InferConfig:
 
 
 def authors_config() -> InferConfig:
-    """The authors' inference exactly: full DBSCAN, median axis, median origin."""
-    return InferConfig(origin_estimator="median", max_cluster_points=0)
+    """The authors' inference exactly: full DBSCAN on [p + v, p + o] with eps 0.1, median axis, median origin."""
+    return InferConfig(eps=0.1, projection_weight=1.0, origin_estimator="median", max_cluster_points=0)
 
 
 def robust_config() -> InferConfig:
