@@ -3,7 +3,7 @@
 Real PartNet-Mobility OBJ files come with `v//vn` faces, no texture coordinates, several `o`/`g` groups,
 `mtllib`/`usemtl` lines whose .mtl files may be missing, polygons with more than three corners and, in other
 exporters' files, `v/vt/vn` faces, negative (relative) indices, vertex colours, tabs, indentation, CRLF line ends,
-a byte-order mark and `\` line continuations. The reader keeps only geometry: every group is merged into one mesh,
+a byte-order mark and backslash line continuations. The reader keeps only geometry: every group is merged into one mesh,
 polygons are fan-triangulated, materials, normals and texture coordinates are ignored (no .mtl is ever opened),
 degenerate triangles (repeated corners or zero area) and vertices no face references are dropped. Faces may refer
 to vertices defined later in the file. NaN/inf coordinates, index 0 and indices beyond the vertex count are errors
