@@ -26,10 +26,12 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
   clouds of 10000 points it gave the same AP75 / axis / origin as full DBSCAN at a quarter of the time
   (experiments/results/diagnose_modeling).
 - `eps` and `projection_weight` (the weight of p + v in the feature; authors 0.1 and 1): the default clusters on the
-  predicted centroids p + o alone with eps 0.05. The network's feet p + v are smeared across each door (it hedges
-  between the possible hinge sides), which joins neighbouring doors; in three validation sweeps (two checkpoints,
-  24 and 96 objects) this setting was the best or within 1 point of it, +2.5 to +5.5 AP75 over the authors'
-  (experiments/results/diagnose_modeling). The axis and origin still come from d and p + v.
+  predicted centroids p + o alone with eps 0.075. The network's feet p + v are smeared across each door (it hedges
+  between the possible hinge sides), which joins neighbouring doors. In three validation sweeps (two checkpoints,
+  24 and 96 objects) centroid-only clustering with eps 0.05 or 0.075 beat the authors' feature by 2.5-5.5 AP75;
+  0.05 was up to 2 points better on average but splits large parts (validation microwaves 91.5 vs 100 AP75; the
+  real microwave 7236 50 vs 100), so the default is 0.075 (experiments/results/diagnose_modeling). The axis and
+  origin still come from d and p + v.
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -56,10 +58,10 @@ ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 @dataclasses.dataclass(frozen=True)
 class InferConfig:
     """Knobs of the clustering and voting. min_samples is the authors' (100 of 10000 points); the other defaults were
-    chosen on the validation split (module docstring): centroid-only DBSCAN feature with eps 0.05, the near-axis
+    chosen on the validation split (module docstring): centroid-only DBSCAN feature with eps 0.075, the near-axis
     origin, DBSCAN on a subset. `authors_config()` gives the authors' settings."""
 
-    eps: float = 0.05  # DBSCAN radius in normalised units (authors: 0.1)
+    eps: float = 0.075  # DBSCAN radius in normalised units (authors: 0.1)
     min_samples_fraction: float = 0.01  # min_samples = max(min_samples_floor, round(fraction * N))
     min_samples_floor: int = 5
     per_class: bool = True  # authors: DBSCAN separately within each predicted moving class
