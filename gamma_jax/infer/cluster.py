@@ -17,8 +17,9 @@ Here `min_samples` scales with the cloud size (a fraction of N, with a floor), s
   whose predicted v (perpendicular to the axis) is shortest. Why: the network's projection vectors are shrunk
   (median |v_pred| / |v_true| ~ 0.55 on validation revolute parts; it hedges between the two possible hinge sides of a
   closed door), so the error of a foot p + v grows with the point's distance from the hinge; the points nearest
-  the hinge give the least biased feet. The default: on validation it halves the origin error (11.4 -> 5.7 in the
-  paper's units; 5 % / 10 % / 25 % of the points gave 5.8 / 5.7 / 6.2; experiments/results/diagnose_modeling).
+  the hinge give the least biased feet. The default: on 96 validation objects it takes the origin error from 12.0
+  (orthogonal median) to 4.0 in the paper's units (5 % / 10 % / 25 % of the points: 4.1 / 4.0 / 4.7;
+  experiments/results/diagnose_modeling).
 - `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
   classes stays one part).
 - `max_cluster_points` (default 1000; 0 = all points, the authors): DBSCAN runs on a fixed subset of a class's
