@@ -12,24 +12,6 @@ import numpy as np
 from gamma_jax.objects.types import ArticulatedObject
 
 
-def rodrigues(axis, angle: float) -> np.ndarray:
-    a = np.asarray(axis, np.float64) / np.linalg.norm(axis)
-    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
-
-
-def joint_motion(joint, value: float) -> np.ndarray:
-    """4x4 world motion of the joint's child (rest frame) for a joint value."""
-    motion = np.eye(4)
-    if joint.type == "prismatic":
-        motion[:3, 3] = value * np.asarray(joint.axis) / np.linalg.norm(joint.axis)
-        return motion
-    rot = rodrigues(joint.axis, value)
-    motion[:3, :3] = rot
-    motion[:3, 3] = joint.origin - rot @ joint.origin
-    return motion
-
-
 def link_motions(obj: ArticulatedObject, values: dict[str, float]) -> dict[str, np.ndarray]:
     """World motion of every link for joint values {joint name: value} (others at 0)."""
     motions = {obj.root.name: np.eye(4)}
@@ -40,7 +22,7 @@ def link_motions(obj: ArticulatedObject, values: dict[str, float]) -> dict[str, 
             joint = obj.joint_of(link.name)
             parent = obj.root.name if joint is None else joint.parent
             if parent in motions:
-                own = np.eye(4) if joint is None else joint_motion(joint, values.get(joint.name, 0.0))
+                own = np.eye(4) if joint is None else joint.motion(values.get(joint.name, 0.0))
                 motions[link.name] = motions[parent] @ own
                 pending.remove(link)
                 progressed = True
