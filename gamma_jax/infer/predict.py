@@ -23,8 +23,7 @@ from gamma_jax.infer.estimate import ArticulationEstimate
 from gamma_jax.model.config import NetConfig
 from gamma_jax.model.network import check_cloud, forward
 
-REPO = Path(__file__).resolve().parents[2]
-SHIPPED_CHECKPOINTS = (REPO / "assets" / "checkpoints" / "gamma_gpu", REPO / "assets" / "checkpoints" / "gamma_cpu")
+from gamma_jax.assets import SHIPPED_CHECKPOINTS  # package data: found in a wheel install too
 RAW_LIMIT_M = 1e3  # clouds come in metres (normalised on the device); a kilometre-wide one is a units bug
 
 
@@ -73,7 +72,7 @@ def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | No
 
     path = Path(checkpoint) if checkpoint is not None else default_checkpoint()
     if not path.exists():
-        hint = " (the shipped weights: is assets/ checked out?)" if checkpoint is None else ""
+        hint = " (the shipped weights: gamma_jax/assets/checkpoints)" if checkpoint is None else ""
         raise FileNotFoundError(f"{path}: no checkpoint{hint}")
     net_config, variables = load_checkpoint(path)
     if fps is not None:
