@@ -10,7 +10,7 @@ Conventions
 - Units are metres and radians. A joint is an axis direction `axis` (any non-zero length; it is normalised here)
   through a point `origin`. A revolute joint moves a point p to `R(u, theta) (p - q) + q` (Rodrigues, right-hand
   rule about u); a prismatic joint moves it to `p + delta u`. The paper's eq. 3 omits the `- q`: that is a typo.
-- Joint type codes match the segmentation classes: `STATIC = 0`, `REVOLUTE = 1`, `PRISMATIC = 2`.
+- Joint type codes are `gamma_jax.types.JointType` (STATIC 0, REVOLUTE 1, PRISMATIC 2, the segmentation classes).
 - Vectors live on the last axis (size 3); the error metrics broadcast over leading axes. Float inputs keep their
   dtype (float32 by default, float64 under `jax.enable_x64`); integer inputs become the default float dtype.
 
@@ -33,10 +33,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from gamma_jax.types import JointType
+
 __all__ = [
-    "STATIC",
-    "REVOLUTE",
-    "PRISMATIC",
     "DEFAULT_EPS",
     "safe_norm",
     "safe_normalize",
@@ -49,10 +48,6 @@ __all__ = [
     "line_distance",
     "point_to_axis_projection",
 ]
-
-STATIC = 0
-REVOLUTE = 1
-PRISMATIC = 2
 
 # Norms at or below this count as zero (a "no direction" vector).
 DEFAULT_EPS = 1e-9
@@ -157,8 +152,8 @@ def joint_trajectory(
     revolute = revolute_trajectory(points, axis, origin, values)
     prismatic = prismatic_trajectory(points, axis, values)
     static = jnp.broadcast_to(_as_float(points), revolute.shape).astype(revolute.dtype)
-    moved = jnp.where(joint_type == PRISMATIC, prismatic.astype(revolute.dtype), static)
-    return jnp.where(joint_type == REVOLUTE, revolute, moved)
+    moved = jnp.where(joint_type == int(JointType.PRISMATIC), prismatic.astype(revolute.dtype), static)
+    return jnp.where(joint_type == int(JointType.REVOLUTE), revolute, moved)
 
 
 def _angle_between_deg(pred: jax.Array, true: jax.Array, fold: bool, eps: float) -> jax.Array:

@@ -12,6 +12,7 @@ from gamma_jax import kinematics
 from gamma_jax.infer import (ArticulationEstimate, InferConfig, PartEstimate, authors_config, estimate_articulation,
                              estimate_batch, robust_config)
 from gamma_jax.infer.cluster import median_axis, principal_axis
+from gamma_jax.types import JointType
 
 
 def _panel(rng, count, x, y, z):
@@ -46,7 +47,7 @@ def synthetic_scene(num_points: int = 2048, seed: int = 0, door_angle_deg: float
     ]) + drawer_out * drawer_axis
     points = np.concatenate([body, door, drawer])
     instance = np.concatenate([np.zeros(len(body), int), np.ones(n_door, int), np.full(n_drawer, 2)])
-    part_type = np.array([kinematics.REVOLUTE, kinematics.PRISMATIC])
+    part_type = np.array([JointType.REVOLUTE, JointType.PRISMATIC])
     part_axis = np.stack([door_axis, drawer_axis])
     drawer_centroid = drawer.mean(axis=0)
     part_origin = np.stack([hinge, drawer_centroid])
@@ -95,15 +96,15 @@ def test_noisy_oracle_finds_door_and_drawer(scene, config):
     assert estimate.message == ""
     assert len(estimate.parts) == 2
     by_type = {part.joint_type: part for part in estimate.parts}
-    assert set(by_type) == {kinematics.REVOLUTE, kinematics.PRISMATIC}
-    for k, joint_type in ((0, kinematics.REVOLUTE), (1, kinematics.PRISMATIC)):
+    assert set(by_type) == {JointType.REVOLUTE, JointType.PRISMATIC}
+    for k, joint_type in ((0, JointType.REVOLUTE), (1, JointType.PRISMATIC)):
         part = by_type[joint_type]
         true_indices = np.flatnonzero(scene["instance"] == k + 1)
         assert np.array_equal(np.sort(part.point_indices), true_indices)
         assert abs(np.linalg.norm(part.axis) - 1.0) < 1e-9
         assert float(kinematics.axis_angle_error_unfolded_deg(part.axis, scene["part_axis"][k])) < 3.0
         assert part.type_vote == 1.0 and 0.9 < part.confidence <= 1.0
-    door = by_type[kinematics.REVOLUTE]
+    door = by_type[JointType.REVOLUTE]
     assert float(kinematics.line_distance(door.origin, door.axis, scene["part_origin"][0],
                                           scene["part_axis"][0])) < 0.01
     # the origin is returned as the axis line's point beside the part (nearest its centroid)
@@ -134,7 +135,7 @@ def test_point_features_are_averaged_per_part(scene):
     features = np.stack([scene["instance"].astype(float), np.ones(len(scene["points"]))], axis=1)
     estimate = estimate_articulation(scene["points"], *noisy_outputs(scene), point_features=features)
     for part in estimate.parts:
-        expected = 1.0 if part.joint_type == kinematics.REVOLUTE else 2.0
+        expected = 1.0 if part.joint_type == JointType.REVOLUTE else 2.0
         np.testing.assert_allclose(part.feature, [expected, 1.0])
 
 

@@ -16,6 +16,7 @@ from gamma_jax.objects.partnet_writer import write_partnet
 from gamma_jax.objects.plot import joint_configuration
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
 from gamma_jax.sim.scene import build_scene, check_states, sample_states
+from gamma_jax.types import JointType
 
 
 def _box(centre, size, name) -> Piece:
@@ -43,7 +44,7 @@ def _motion(joint: Joint, value: float) -> np.ndarray:
     """The child's world motion from rest at `value` (Rodrigues; independent of Joint.motion)."""
     axis = np.asarray(joint.axis, float) / np.linalg.norm(joint.axis)
     out = np.eye(4)
-    if joint.type == "prismatic":
+    if joint.type == JointType.PRISMATIC:
         out[:3, 3] = value * axis
         return out
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
@@ -82,7 +83,7 @@ def _convert_partnet(obj: ArticulatedObject, tmp_path):
 def test_partnet_range_excluding_zero_starts_at_its_lower_limit(tmp_path, kind, lower, upper):
     read, notes, result, model = _convert_partnet(_bottle(kind, lower, upper), tmp_path)
     lid = read.joint_of("lid")
-    assert (lid.type, lid.lower, lid.upper) == (kind, pytest.approx(lower), pytest.approx(upper))
+    assert (lid.type, lid.lower, lid.upper) == (JointType.parse(kind), pytest.approx(lower), pytest.approx(upper))
     assert any("excludes the rest pose 0" in n and "'lid_joint'" in n for n in notes)
     assert read.movable_parts() == (lid,)
 

@@ -9,6 +9,7 @@ import pytest
 import scipy.linalg
 
 from gamma_jax import kinematics as kin
+from gamma_jax.types import JointType
 
 RTOL32 = 1e-4
 ATOL32 = 1e-5
@@ -177,7 +178,7 @@ def test_gradients_match_finite_differences():
 
 def test_vmap_mixed_joint_types_equals_per_element():
     rng = _rng(6)
-    types = jnp.array([kin.REVOLUTE, kin.PRISMATIC, kin.STATIC, kin.PRISMATIC, kin.REVOLUTE, 7])
+    types = jnp.array([JointType.REVOLUTE, JointType.PRISMATIC, JointType.STATIC, JointType.PRISMATIC, JointType.REVOLUTE, 7])
     batch = len(types)
     points = jnp.asarray(rng.normal(size=(batch, 30, 3)), jnp.float32)
     axes = jnp.asarray(rng.normal(size=(batch, 3)), jnp.float32)
@@ -188,9 +189,9 @@ def test_vmap_mixed_joint_types_equals_per_element():
     for i in range(batch):
         single = kin.joint_trajectory(types[i], points[i], axes[i], origins[i], values[i])
         np.testing.assert_allclose(np.asarray(batched[i]), np.asarray(single), rtol=1e-6, atol=1e-6)
-        if int(types[i]) == kin.REVOLUTE:
+        if int(types[i]) == JointType.REVOLUTE:
             want = kin.revolute_trajectory(points[i], axes[i], origins[i], values[i])
-        elif int(types[i]) == kin.PRISMATIC:
+        elif int(types[i]) == JointType.PRISMATIC:
             want = kin.prismatic_trajectory(points[i], axes[i], values[i])
         else:  # static and unknown codes leave the points in place
             want = jnp.broadcast_to(points[i], (5, 30, 3))
@@ -223,7 +224,7 @@ def test_zero_axis_is_identity_and_no_motion():
     points = jnp.asarray(_rng(7).normal(size=(10, 3)), jnp.float32)
     origin, values = jnp.array([0.5, -0.2, 1.0]), jnp.array([0.3, 1.2])
     np.testing.assert_array_equal(np.asarray(kin.rodrigues(zero, 1.0)), np.eye(3))
-    for joint in (kin.REVOLUTE, kin.PRISMATIC):
+    for joint in (JointType.REVOLUTE, JointType.PRISMATIC):
         moved = kin.joint_trajectory(joint, points, zero, origin, values)
         np.testing.assert_allclose(np.asarray(moved), np.broadcast_to(points, (2, 10, 3)), atol=1e-7)
         grads = jax.grad(lambda a, q: jnp.sum(kin.joint_trajectory(joint, points, a, q, values)), (0, 1))(zero, origin)

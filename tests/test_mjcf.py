@@ -128,7 +128,7 @@ def test_summary_joints_equal_the_objects_joints(converted):
     assert [p["joint"] for p in summary["other_joints"]] == ["knob_spin"]
     for part in summary["movable_parts"] + summary["other_joints"]:
         joint = next(j for j in obj.joints if j.name == part["joint"])
-        assert part["type"] == joint.type
+        assert part["type"] == joint.type.label
         np.testing.assert_allclose(part["axis"], joint.axis / np.linalg.norm(joint.axis), atol=1e-5)
         np.testing.assert_allclose(part["origin"], joint.origin, atol=1e-5)
         if joint.limited:

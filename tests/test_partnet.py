@@ -25,6 +25,7 @@ from gamma_jax.objects.types import (
     pose_from,
     rpy_matrix,
 )
+from gamma_jax.types import JointType
 
 ROOT_ROTATION = rpy_matrix(*PARTNET_ROOT_RPY)
 
@@ -41,7 +42,7 @@ def _link_points(obj: ArticulatedObject, name: str) -> np.ndarray:
 
 def _opened_points(obj: ArticulatedObject, joint: Joint) -> np.ndarray:
     points = _link_points(obj, joint.child)
-    if joint.type == "prismatic":
+    if joint.type == JointType.PRISMATIC:
         return points + joint.upper * joint.axis
     return (points - joint.origin) @ _rodrigues(joint.axis, joint.upper).T + joint.origin
 
@@ -59,10 +60,10 @@ def test_cabinet_46236_has_a_vertical_door_and_a_drawer_along_minus_x(shared_sam
     movable = {j.child: j for j in obj.movable_parts()}
     assert len(movable) == 2
     door, drawer = movable["link_0"], movable["link_1"]
-    assert door.type == "revolute" and door.parent == "link_2"
+    assert door.type == JointType.REVOLUTE and door.parent == "link_2"
     assert abs(door.axis[2]) > 0.999 and np.isclose(np.linalg.norm(door.axis), 1.0)
     assert (door.lower, door.upper) == (0.0, pytest.approx(math.pi / 2))
-    assert drawer.type == "prismatic"
+    assert drawer.type == JointType.PRISMATIC
     assert drawer.axis @ np.array([-1.0, 0.0, 0.0]) > 0.999
     assert (drawer.lower, drawer.upper) == (0.0, pytest.approx(0.48))
 
@@ -73,7 +74,7 @@ def test_microwave_7236_has_one_vertical_door(shared_samples):
     assert {l.name: (l.label, len(l.pieces)) for l in obj.links} == {
         "link_1": ("microwave_body", 36), "link_0": ("door", 4)}
     (door,) = obj.movable_parts()
-    assert door.type == "revolute" and abs(door.axis[2]) > 0.999
+    assert door.type == JointType.REVOLUTE and abs(door.axis[2]) > 0.999
     assert (door.lower, door.upper) == (0.0, pytest.approx(math.pi / 2))
     lo, hi = obj.bounds()
     assert hi[1] - lo[1] == pytest.approx(1.59, abs=0.02)  # "a microwave is 1.6 units wide"
@@ -289,9 +290,9 @@ def test_hand_written_urdf_quirks_are_repaired_and_noted(tmp_path):
     lo, hi = (lambda p: (p.min(0), p.max(0)))(handle.world_vertices(obj.link("link_1").pose))
     np.testing.assert_allclose(hi - lo, [0.02, 0.02, 0.3], atol=1e-6)  # bar turned to stand vertical
     knob = obj.joint_of("link_3")
-    assert knob.type == "revolute" and (knob.lower, knob.upper) == (None, None)
+    assert knob.type == JointType.REVOLUTE and (knob.lower, knob.upper) == (None, None)
     slider = obj.joint_of("link_4")
-    assert slider.type == "prismatic" and not slider.limited
+    assert slider.type == JointType.PRISMATIC and not slider.limited
     np.testing.assert_allclose(slider.axis, [-1.0, 0.0, 0.0], atol=1e-6)
     assert [j.child for j in obj.movable_parts()] == ["link_1"]
     joined = "\n".join(notes)

@@ -12,6 +12,7 @@ import pytest
 from gamma_jax.objects.partnet import ObjectFormatError, load_partnet, load_partnet_with_notes
 from gamma_jax.objects.partnet_writer import write_partnet
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
+from gamma_jax.types import JointType
 
 
 def _tetra(offset) -> Piece:
@@ -248,3 +249,11 @@ def test_bad_primitive(folder, shape, message):
     geometry.append(ET.fromstring(shape))
     tree.write(folder / "mobility.urdf")
     _error(folder, "mobility.urdf", "link 'drawer' <collision>", message)
+
+
+def test_joint_type_names_are_parsed_and_a_bad_one_names_the_joint():
+    hinge = Joint("hinge", "continuous", "body", "door", np.array([0, 0, 1.0]), np.zeros(3))
+    assert hinge.type is JointType.REVOLUTE and hinge.type.label == "revolute"
+    assert Joint("slide", 2, "body", "drawer", np.array([1.0, 0, 0]), np.zeros(3)).type is JointType.PRISMATIC
+    with pytest.raises(ValueError, match="joint 'slide'.*'screw'"):
+        Joint("slide", "screw", "body", "drawer", np.array([1.0, 0, 0]), np.zeros(3))

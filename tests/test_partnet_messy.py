@@ -19,6 +19,7 @@ from gamma_jax.objects.obj_io import parse_obj
 from gamma_jax.objects.partnet import load_partnet, load_partnet_with_notes
 from gamma_jax.objects.partnet_writer import write_partnet
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
+from gamma_jax.types import JointType
 
 BOX_OBJ = """# a unit cube
 v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1
@@ -108,9 +109,9 @@ def test_screw_like_slider_with_a_helper_link_as_in_bottle_3763(tmp_path):
     assert [(l.name, l.label, len(l.pieces)) for l in obj.links] == [
         ("link_1", "body", 1), ("link_0_helper", "helper", 0), ("link_0", "lid", 1)]
     slide, turn = obj.joint_of("link_0_helper"), obj.joint_of("link_0")
-    assert (slide.type, slide.parent, slide.lower, slide.upper) == ("prismatic", "link_1", 0.008, 0.108)
+    assert (slide.type, slide.parent, slide.lower, slide.upper) == (JointType.PRISMATIC, "link_1", 0.008, 0.108)
     np.testing.assert_allclose(slide.axis, [0, 0, -1], atol=1e-9)  # Y-up +Y, flipped with the negative range
-    assert (turn.type, turn.parent, turn.limited) == ("revolute", "link_0_helper", False)
+    assert (turn.type, turn.parent, turn.limited) == (JointType.REVOLUTE, "link_0_helper", False)
     np.testing.assert_allclose(turn.axis, [0, 0, 1], atol=1e-9)
     assert obj.movable_parts() == (turn,)  # the joint whose child is the labelled part
     assert _has(notes, "'link_0_helper'", "helper link between joint 'joint_2' (prismatic) and ['joint_0']")
@@ -206,7 +207,7 @@ def test_revolute_limit_variants(cabinet, limit, expected, note):
     _edit(cabinet, set_limit)
     obj, notes = load_partnet_with_notes(cabinet)
     door = obj.joint_of("door")
-    assert (door.lower, door.upper) == (expected or (None, None)) and door.type == "revolute"
+    assert (door.lower, door.upper) == (expected or (None, None)) and door.type == JointType.REVOLUTE
     assert len(notes) == 1 and _has(notes, "joint 'door_hinge'", note)
 
 
@@ -510,7 +511,7 @@ def test_mutated_real_sample_loads_the_same(shared_samples, tmp_path, sample, mu
     obj, notes = load_partnet_with_notes(folder)
     door = obj.joint_of(DOOR_OF[sample][0])
     if mutation == "continuous door":
-        assert not door.limited and door.type == "revolute" and door in obj.movable_parts()
+        assert not door.limited and door.type == JointType.REVOLUTE and door in obj.movable_parts()
         obj = ArticulatedObject(obj.name, obj.category, obj.links, clean.joints)  # the rest must be unchanged
     _same(clean, obj)
     assert len(notes) == len(expected_notes) and all(_has(notes, n) for n in expected_notes), notes

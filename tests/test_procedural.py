@@ -15,6 +15,7 @@ from gamma_jax.objects.procedural import CATEGORIES, folder_seeds, generate, gen
 from gamma_jax.objects.procedural.builder import box_piece, hull_piece
 from gamma_jax.objects.procedural.checks import convex_overlap, piece_convex, subtree, worst_collision
 from gamma_jax.objects.types import ALL_CATEGORIES, ArticulatedObject
+from gamma_jax.types import JointType
 
 SEEDS = range(6)
 # (width y, height z, depth x) ranges of the whole object at rest, metres: the brief's ranges plus what sticks out
@@ -119,7 +120,7 @@ def test_joints_open_outward_within_their_ranges(objects, category):
             assert abs(np.linalg.norm(joint.axis) - 1) < 1e-9
             pts = _points(obj, subtree(obj, joint.child))
             centre = pts.mean(axis=0)
-            if joint.type == "prismatic":
+            if joint.type == JointType.PRISMATIC:
                 assert np.allclose(joint.axis, [-1, 0, 0]), (obj.name, joint.axis)
                 tray = _span(obj, joint.child, "tray_side_a")[0]
                 assert 0.6 - 1e-9 <= joint.upper / tray <= 0.9 + 1e-9
@@ -136,7 +137,7 @@ def test_joints_open_outward_within_their_ranges(objects, category):
 
 def test_collision_check_finds_a_door_swinging_into_the_body(objects):
     obj = objects["cabinet", 0]
-    joint = next(j for j in obj.joints if j.type == "revolute")
+    joint = next(j for j in obj.joints if j.type == JointType.REVOLUTE)
     flipped = dataclasses.replace(joint, axis=-joint.axis)
     broken = dataclasses.replace(obj, joints=tuple(flipped if j is joint else j for j in obj.joints))
     assert worst_collision(broken, flipped)[0] > 0.005

@@ -19,6 +19,7 @@ from gamma_jax.sim.polytope import PolytopeError, polytope_table, raycast_polyto
 from gamma_jax.sim.raycast import raycast_native
 from gamma_jax.sim.render import RenderConfig, RenderError, make_native_renderer, make_renderer, render_clouds
 from gamma_jax.sim.scene import OBJECT_GROUPS, SceneError, build_scene, check_states, sample_states
+from gamma_jax.types import JointType
 
 CONFIG = RenderConfig(intrinsics=cam.Intrinsics(64, 64), num_points=512, chunk=1024, backend="native")
 
@@ -78,7 +79,7 @@ def _world(cloud, b):
 
 def test_scene_tables(scene):
     assert scene.part_links == ("door", "drawer")
-    assert list(scene.part_type) == [kinematics.REVOLUTE, kinematics.PRISMATIC]
+    assert list(scene.part_type) == [JointType.REVOLUTE, JointType.PRISMATIC]
     floor = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     assert not scene.object_geom[floor] and scene.geom_part[floor] == 0
     assert scene.object_geom.sum() == scene.model.ngeom - 1

@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from gamma_jax.plotting import frame_cloud_axes, save_figure, view_frame
+from gamma_jax.types import NUM_CLASSES, JointType
 
-CLASS_COLOURS = {0: (0.65, 0.65, 0.65), 1: (0.85, 0.15, 0.1), 2: (0.1, 0.3, 0.9)}
+CLASS_COLOURS = {JointType.STATIC: (0.65, 0.65, 0.65), JointType.REVOLUTE: (0.85, 0.15, 0.1),
+                 JointType.PRISMATIC: (0.1, 0.3, 0.9)}
 
 
 def plot_cloud(arrays: dict[str, np.ndarray], sample: int, out_path: str | Path, title: str = "") -> Path:
@@ -34,21 +36,21 @@ def plot_cloud(arrays: dict[str, np.ndarray], sample: int, out_path: str | Path,
     ax.scatter(shown[:, 0], shown[:, 1], shown[:, 2], c=colours, s=1.5, depthshade=False)
     span = float(np.max(shown.max(0) - shown.min(0)))
     for k, kind in enumerate(arrays["part_type"][sample]):
-        if kind == 0:  # padding of a stacked pool
+        if kind == JointType.STATIC:  # padding of a stacked pool
             continue
         axis = to_direction(arrays["part_axis"][sample, k])
         origin = to_point(arrays["part_origin"][sample, k])
         visible = arrays["instance"][sample] == k + 1
         if visible.any():  # draw the axis beside the part: through the foot of its visible centroid
             centroid = shown[visible].mean(axis=0)
-            origin = centroid if kind == 2 else origin + ((centroid - origin) @ axis) * axis
+            origin = centroid if kind == JointType.PRISMATIC else origin + ((centroid - origin) @ axis) * axis
         colour = CLASS_COLOURS[int(kind)]
         start = origin - 0.3 * span * axis
         ax.plot(*np.stack([start, origin + 0.3 * span * axis]).T, color=colour, linewidth=2.5)
         ax.quiver(*origin, *(0.3 * span * axis), color="k", linewidth=1.5, arrow_length_ratio=0.2)
         ax.scatter(*origin, color="k", s=30, marker="x")
     frame_cloud_axes(ax, (shown.max(0) + shown.min(0)) / 2, span, labels=axis_labels, **view)
-    counts = np.bincount(cls.astype(np.int64), minlength=3)
-    ax.set_title(title or f"sample {sample}: static {counts[0]}, revolute {counts[1]}, prismatic {counts[2]} pts",
+    counts = np.bincount(cls.astype(np.int64), minlength=NUM_CLASSES)
+    ax.set_title(title or f"sample {sample}: " + ", ".join(f"{t.label} {counts[t]}" for t in JointType) + " pts",
                  fontsize=9)
     return save_figure(fig, out_path)

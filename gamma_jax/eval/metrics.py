@@ -31,6 +31,7 @@ from scipy.optimize import linear_sum_assignment
 
 from gamma_jax import kinematics
 from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.types import JointType
 
 IOU_THRESHOLD = 0.75
 METRIC_KEYS = ("ap75", "matched_iou75", "type_acc", "axis_err_deg", "sign_acc", "origin_err_cm", "origin_err_norm")
@@ -41,7 +42,7 @@ COUNT_KEYS = ("n_samples", "n_parts", "n_matched")
 class TrueParts:
     """Ground-truth movable parts visible in one view."""
 
-    joint_type: np.ndarray  # (T,) 1 revolute / 2 prismatic
+    joint_type: np.ndarray  # (T,) JointType codes (REVOLUTE or PRISMATIC)
     axis: np.ndarray  # (T, 3)
     origin: np.ndarray  # (T, 3)
     masks: np.ndarray  # (T, N) bool
@@ -70,7 +71,7 @@ def true_parts(sample: Mapping, min_true_points: int = 1) -> TrueParts:
     part_type = np.asarray(sample["part_type"]).astype(np.int64).reshape(-1)
     ids = np.arange(1, len(part_type) + 1)
     masks = instance[None, :] == ids[:, None]
-    keep = (part_type != kinematics.STATIC) & (masks.sum(axis=1) >= min_true_points)
+    keep = (part_type != JointType.STATIC) & (masks.sum(axis=1) >= min_true_points)
     return TrueParts(
         joint_type=part_type[keep],
         axis=np.asarray(sample["part_axis"], np.float64).reshape(-1, 3)[keep],
@@ -131,7 +132,7 @@ def evaluate_sample(estimate: ArticulationEstimate, sample: Mapping, *, iou_thre
     pred_type = np.array([estimate.parts[r].joint_type for r in rows], np.int64)
     true_type, true_axis, true_origin = truth.joint_type[cols], truth.axis[cols], truth.origin[cols]
     folded, unfolded, line = _joint_errors(pred_axis, true_axis, pred_origin, true_origin)
-    revolute = true_type == kinematics.REVOLUTE
+    revolute = true_type == JointType.REVOLUTE
     diagonal = float(np.asarray(sample["diagonal"]))
     return SampleResult(
         category=str(np.asarray(sample["category"])),

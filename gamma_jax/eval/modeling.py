@@ -26,6 +26,7 @@ from gamma_jax.data.frames import up_in_camera
 from gamma_jax.eval.metrics import IOU_THRESHOLD, SampleResult, aggregate, evaluate_sample
 from gamma_jax.infer.cluster import InferConfig, estimate_articulation, estimate_batch
 from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.types import NUM_CLASSES
 
 OUTPUT_KEYS = ("seg_logits", "offset", "projection", "direction", "point_features")
 PredictFn = Callable[[np.ndarray, "np.ndarray | None"], "tuple | Mapping"]
@@ -76,7 +77,7 @@ def _cloud_key(points) -> str:
 def oracle_outputs(sample: Mapping, logit: float = 10.0) -> tuple[np.ndarray, ...]:
     """Perfect per-point outputs of one sample from its labels: one-hot logits (x `logit`) and the true targets."""
     cls = np.asarray(sample["cls"]).astype(np.int64)
-    logits = logit * np.eye(3, dtype=np.float32)[cls]
+    logits = logit * np.eye(NUM_CLASSES, dtype=np.float32)[cls]
     return (logits,) + tuple(np.asarray(sample[key], np.float32) for key in ("offset", "projection", "direction"))
 
 

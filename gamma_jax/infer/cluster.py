@@ -50,7 +50,7 @@ from sklearn.cluster import DBSCAN
 
 from gamma_jax.data.normalize import cloud_frame
 from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
-from gamma_jax.kinematics import PRISMATIC, REVOLUTE
+from gamma_jax.types import MOVING_TYPES, NUM_CLASSES, JointType
 
 AXIS_ESTIMATORS = ("median", "principal")
 ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
@@ -191,7 +191,7 @@ def _make_part(indices, joint_type, points, probs, point_class, offset, projecti
     origin = estimate_origin(points[indices] + projection[indices], axis, centroid, config, projection[indices])
     size_term = min(1.0, len(indices) / (config.full_size_fraction * n))
     return PartEstimate(
-        joint_type=int(joint_type),
+        joint_type=JointType(joint_type),
         axis=axis,
         origin=origin,
         point_indices=np.asarray(indices, np.int64),
@@ -244,7 +244,7 @@ def estimate_articulation(points, seg_logits, offset, projection, direction, *, 
     feature6 = np.concatenate([config.projection_weight * (points + projection - centre), points + offset - centre],
                               axis=1) / scale
     min_samples = config.min_samples(n)
-    groups = [np.flatnonzero(moving & (point_class == c)) for c in (REVOLUTE, PRISMATIC)] if config.per_class \
+    groups = [np.flatnonzero(moving & (point_class == c)) for c in MOVING_TYPES] if config.per_class \
         else [np.flatnonzero(moving)]
     parts = []
     for group in groups:
@@ -253,8 +253,8 @@ def estimate_articulation(points, seg_logits, offset, projection, direction, *, 
         labels = dbscan_labels(feature6[group], config.eps, min_samples, config.max_cluster_points)
         for label in np.unique(labels[labels >= 0]):
             indices = group[labels == label]
-            votes = np.bincount(point_class[indices], minlength=3)[1:]
-            joint_type = REVOLUTE if votes[0] >= votes[1] else PRISMATIC
+            votes = np.bincount(point_class[indices], minlength=NUM_CLASSES)
+            joint_type = max(MOVING_TYPES, key=lambda t: votes[t])  # ties: the first, revolute
             parts.append(_make_part(indices, joint_type, points, probs, point_class, offset, projection, direction,
                                     features, config))
     if not parts:

@@ -12,9 +12,7 @@ import json
 
 import numpy as np
 
-from gamma_jax.kinematics import PRISMATIC, REVOLUTE
-
-JOINT_NAMES = {REVOLUTE: "revolute", PRISMATIC: "prismatic"}
+from gamma_jax.types import JointType
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -27,7 +25,7 @@ class PartEstimate:
     the part's points (None when no features were given), the articulation feature of the affordance scorer.
     """
 
-    joint_type: int
+    joint_type: JointType
     axis: np.ndarray  # (3,) unit, oriented so that increasing the joint value opens the part
     origin: np.ndarray  # (3,) a point on the axis (revolute); a point on the sliding line (prismatic)
     point_indices: np.ndarray  # (M,) int indices into the cloud
@@ -37,7 +35,8 @@ class PartEstimate:
 
     @property
     def joint_name(self) -> str:
-        return JOINT_NAMES.get(int(self.joint_type), "unknown")
+        """'revolute' or 'prismatic' ('static' for a part voted static, which inference never returns)."""
+        return JointType(self.joint_type).label
 
     @property
     def num_points(self) -> int:
@@ -59,7 +58,7 @@ class PartEstimate:
     def from_dict(cls, data: dict) -> "PartEstimate":
         feature = data.get("feature")
         return cls(
-            joint_type=int(data["joint_type"]),
+            joint_type=JointType.parse(int(data["joint_type"])),
             axis=np.asarray(data["axis"], np.float64),
             origin=np.asarray(data["origin"], np.float64),
             point_indices=np.asarray(data["point_indices"], np.int64),

@@ -47,6 +47,7 @@ from gamma_jax.objects.hull_cache import HullStats
 from gamma_jax.objects.hull_geometry import MAX_HULL_VERTICES, Hull, convex_hull, hull_volume
 from gamma_jax.objects.hulls import HullParams, piece_hulls
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece
+from gamma_jax.types import MOVING_TYPES, JointType
 
 MATERIAL_NAME = "gamma_object"
 GEOM_SEPARATOR = "__g"
@@ -104,13 +105,20 @@ def joint_frames(model: mujoco.MjModel) -> list[dict]:
     """Every joint as {link, joint, type, axis, origin, range}: world axis and anchor at qpos0, range or None."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    kinds = {int(mujoco.mjtJoint.mjJNT_HINGE): "revolute", int(mujoco.mjtJoint.mjJNT_SLIDE): "prismatic"}
     return [{"link": mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.jnt_bodyid[j]),
              "joint": mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j),
-             "type": kinds.get(int(model.jnt_type[j]), mujoco.mjtJoint(model.jnt_type[j]).name),
+             "type": _joint_label(int(model.jnt_type[j])),
              "axis": [float(x) for x in data.xaxis[j]], "origin": [float(x) for x in data.xanchor[j]],
              "range": [float(x) for x in model.jnt_range[j]] if model.jnt_limited[j] else None}
             for j in range(model.njnt)]
+
+
+def _joint_label(mj_type: int) -> str:
+    """'revolute' / 'prismatic' for hinges and slides, MuJoCo's own name (mjJNT_FREE, ...) for the others."""
+    try:
+        return JointType.from_mujoco(mj_type).label
+    except ValueError:
+        return mujoco.mjtJoint(mj_type).name
 
 
 def movable_links(model: mujoco.MjModel) -> tuple[str, ...]:
@@ -263,8 +271,8 @@ def _check_structure(obj: ArticulatedObject) -> tuple[dict[str, str], list[str]]
             raise ConversionError(f"{where}: axis {joint.axis!r} is not a finite non-zero 3-vector")
         if not np.isfinite(np.asarray(joint.origin, dtype=np.float64)).all():
             raise ConversionError(f"{where}: origin {joint.origin!r} is not finite")
-        if joint.type not in ("revolute", "prismatic"):
-            raise ConversionError(f"{where}: unknown type {joint.type!r}")
+        if joint.type not in MOVING_TYPES:
+            raise ConversionError(f"{where}: type {joint.type.label!r} is neither revolute nor prismatic")
         if joint.limited and not joint.lower <= joint.upper:
             raise ConversionError(f"{where}: lower {joint.lower} > upper {joint.upper}")
         parents[joint.child] = joint.parent
@@ -340,8 +348,7 @@ def _add_joint(body, joint: Joint, link: Link, params: ConversionParams) -> None
     axis = np.asarray(joint.axis, dtype=np.float64)
     axis_local = inverse[:3, :3] @ (axis / np.linalg.norm(axis))
     origin_local = inverse[:3, :3] @ np.asarray(joint.origin, dtype=np.float64) + inverse[:3, 3]
-    kind = mujoco.mjtJoint.mjJNT_HINGE if joint.type == "revolute" else mujoco.mjtJoint.mjJNT_SLIDE
-    added = body.add_joint(name=joint.name, type=kind, axis=axis_local, pos=origin_local,
+    added = body.add_joint(name=joint.name, type=joint.type.to_mujoco(), axis=axis_local, pos=origin_local,
                            damping=float(joint.damping), frictionloss=float(joint.friction),
                            armature=params.armature)
     if joint.limited:

@@ -48,6 +48,7 @@ from gamma_jax.objects.partnet_geometry import link_pieces
 from gamma_jax.objects.partnet_meta import SEMANTIC_KINDS, cross_check_mobility, read_labels, read_meta, read_mobility
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, movable_label_family
 from gamma_jax.objects.urdf import ObjectFormatError, UrdfJoint, UrdfModel, kinematic_tree, parse_urdf
+from gamma_jax.types import JointType
 
 __all__ = ["ObjectFormatError", "load_partnet", "load_partnet_with_notes"]
 
@@ -198,7 +199,7 @@ def _world_joint(urdf_joint: UrdfJoint, parent: str, child_pose: np.ndarray, whe
     """The joint in the world frame at rest, oriented so that opening increases the value; also the raw axis."""
     axis = child_pose[:3, :3] @ urdf_joint.axis
     raw_axis = axis.copy()
-    kind = "prismatic" if urdf_joint.type == "prismatic" else "revolute"
+    kind = JointType.parse(urdf_joint.type)  # URDF revolute / continuous / prismatic
     lower, upper = urdf_joint.lower, urdf_joint.upper
     if lower is not None and upper is not None:
         if abs(upper) < abs(lower):

@@ -27,6 +27,7 @@ import numpy as np
 
 from gamma_jax.objects.obj_io import obj_text
 from gamma_jax.objects.types import PARTNET_ROOT_RPY, ArticulatedObject, Joint, Piece, matrix_rpy, pose_from, rpy_matrix
+from gamma_jax.types import MOVING_TYPES, JointType
 
 __all__ = ["model_cat_for", "write_partnet"]
 
@@ -116,7 +117,7 @@ def _urdf(obj: ArticulatedObject, model_id: str, frames: dict, parents: dict,
             _add_joint(robot, _unique(f"fixed_{link.name}", joint_names), "fixed", parents[link.name], link.name,
                        relative, None)
         else:
-            kind = "continuous" if joint.type == "revolute" and not joint.limited else joint.type
+            kind = "continuous" if joint.type == JointType.REVOLUTE and not joint.limited else joint.type.label
             _add_joint(robot, joint.name, kind, joint.parent, link.name, relative, joint)
     return robot, parts
 
@@ -172,9 +173,10 @@ def _joint_data(joint: Joint, to_object: np.ndarray) -> dict:
     direction = to_object @ (joint.axis / np.linalg.norm(joint.axis))
     axis = {"origin": (to_object @ joint.origin).tolist(), "direction": direction.tolist()}
     if not joint.limited:
-        return {"axis": axis, "limit": {"a": -360.0 if joint.type == "revolute" else 0.0,
-                                        "b": 360.0 if joint.type == "revolute" else 0.0, "noLimit": True}}
-    convert = math.degrees if joint.type == "revolute" else float
+        revolute = joint.type == JointType.REVOLUTE
+        return {"axis": axis, "limit": {"a": -360.0 if revolute else 0.0, "b": 360.0 if revolute else 0.0,
+                                        "noLimit": True}}
+    convert = math.degrees if joint.type == JointType.REVOLUTE else float
     return {"axis": axis, "limit": {"a": convert(joint.lower), "b": convert(joint.upper), "noLimit": False}}
 
 
@@ -182,7 +184,7 @@ def _semantic_kind(obj: ArticulatedObject, link_name: str) -> str:
     if link_name == obj.root.name:
         return "heavy"
     joint = obj.joint_of(link_name)
-    return "static" if joint is None else ("hinge" if joint.type == "revolute" else "slider")
+    return "static" if joint is None else ("hinge" if joint.type == JointType.REVOLUTE else "slider")
 
 
 def _numbers(values) -> str:
@@ -228,8 +230,8 @@ def _validate(obj: ArticulatedObject) -> None:
     children: dict[str, str] = {}
     for joint in obj.joints:
         where = f"joint {joint.name!r}"
-        if joint.type not in ("revolute", "prismatic"):
-            raise ValueError(f"{where}: type {joint.type!r} is not revolute or prismatic")
+        if joint.type not in MOVING_TYPES:
+            raise ValueError(f"{where}: type {joint.type.label!r} is not revolute or prismatic")
         if joint.parent not in names or joint.child not in names:
             raise ValueError(f"{where}: links {joint.parent!r} -> {joint.child!r} are not both in the object")
         if joint.child == obj.root.name or joint.child in children:

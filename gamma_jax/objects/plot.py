@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from gamma_jax.plotting import save_figure
+from gamma_jax.types import JointType
 
 
 def joint_configuration(model: mujoco.MjModel, fraction: float) -> np.ndarray:
@@ -102,7 +103,7 @@ def plot_model(
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
             if movable_joints is not None and name not in movable_joints:
                 continue
-            revolute = int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+            revolute = int(model.jnt_type[j]) == JointType.REVOLUTE.to_mujoco()
             anchor, axis = data.xanchor[j], data.xaxis[j]
             if not revolute:  # draw a slide from its body's centre, where it is visible
                 anchor = data.xipos[model.jnt_bodyid[j]]

@@ -15,7 +15,8 @@ from typing import Literal
 
 import numpy as np
 
-JointType = Literal["revolute", "prismatic"]
+from gamma_jax.types import JointType
+
 PieceKind = Literal["box", "mesh", "sphere", "cylinder"]
 
 # Semantic labels whose links are the articulated parts GAMMA models and evaluates. Everything else (knobs,
@@ -100,7 +101,7 @@ class Link:
 class Joint:
     """A revolute or prismatic joint between two links, in the world frame at rest.
 
-    `lower`/`upper` are None for unlimited (URDF `continuous`) joints. `damping` (N s/m or N m s/rad) and
+    `type` is a JointType (a name or code is parsed, `JointType.parse`). `lower`/`upper` are None for unlimited (URDF `continuous`) joints. `damping` (N s/m or N m s/rad) and
     `friction` (dry friction loss) make parts behave like furniture in simulation.
     """
 
@@ -114,6 +115,12 @@ class Joint:
     upper: float | None = None
     damping: float = 1.0
     friction: float = 0.05
+
+    def __post_init__(self):
+        try:
+            object.__setattr__(self, "type", JointType.parse(self.type))
+        except ValueError as error:
+            raise ValueError(f"joint {self.name!r}: {error}") from None
 
     @property
     def limited(self) -> bool:
@@ -129,7 +136,7 @@ class Joint:
         """4x4 world motion of the child link from rest at joint `value`: a turn about, or slide along, the axis."""
         axis = np.asarray(self.axis, dtype=np.float64) / np.linalg.norm(self.axis)
         motion = np.eye(4)
-        if self.type == "prismatic":
+        if self.type == JointType.PRISMATIC:
             motion[:3, 3] = value * axis
             return motion
         k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
@@ -206,7 +213,7 @@ class ArticulatedObject:
         )
         joints = []
         for j in self.joints:
-            prismatic = j.type == "prismatic"
+            prismatic = j.type == JointType.PRISMATIC
             joints.append(
                 dataclasses.replace(
                     j,

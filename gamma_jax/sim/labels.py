@@ -16,6 +16,7 @@ import numpy as np
 from flax import struct
 
 from gamma_jax import kinematics
+from gamma_jax.types import JointType
 
 
 @struct.dataclass
@@ -70,7 +71,7 @@ def label_points(
     offset = jnp.where(moving, centroids[instance] - points, 0.0)
     # A prismatic joint has a direction but no line: its axis is taken through the part's visible centroid, so
     # p + v still collapses each part onto one line (what the clustering feature [p + v, p + o] relies on).
-    line_points = jnp.where((types == kinematics.PRISMATIC)[:, None], centroids, origins)
+    line_points = jnp.where((types == int(JointType.PRISMATIC))[:, None], centroids, origins)
     foot = jax.vmap(lambda p, u, q: kinematics.point_to_axis_projection(p[None], u, q)[0])(
         points, axes[instance], line_points[instance]
     )

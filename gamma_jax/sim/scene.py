@@ -17,9 +17,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from gamma_jax import kinematics
 from gamma_jax.objects.mjcf import load_converted, movable_links
 from gamma_jax.sim.labels import geom_part_table
+from gamma_jax.types import JointType
 
 FLOOR_GROUP = 4
 OBJECT_GROUPS = (1, 1, 1, 1, 0, 0)  # geomgroup mask for object-only ray casts (groups 0-3)
@@ -83,8 +83,7 @@ def build_scene(xml_path: str | Path, *, floor: bool = True, extras: Sequence[Sp
         joint = joints[0]
         part_bodies.append(body)
         part_joints.append(joint)
-        part_type.append(kinematics.REVOLUTE if int(model.jnt_type[joint]) == int(mujoco.mjtJoint.mjJNT_HINGE)
-                         else kinematics.PRISMATIC)
+        part_type.append(JointType.from_mujoco(model.jnt_type[joint]))
     geom_part = np.where(object_geom, geom_part_table(model, part_bodies), 0).astype(np.int32)
 
     low, high = _state_ranges(model)

@@ -22,8 +22,7 @@ from gamma_jax.data.loader import normalize_batch
 from gamma_jax.model.losses import articulation_loss
 from gamma_jax.model.network import ArticulationNet
 from gamma_jax.training.config import TrainConfig
-
-NUM_CLASSES = 3
+from gamma_jax.types import NUM_CLASSES
 TARGET_KEYS = ("cls", "offset", "projection", "direction")
 
 
@@ -112,7 +111,7 @@ def prepare_batch(batch: dict, key: jax.Array, config: TrainConfig, train: bool)
 
 
 def confusion_matrix(logits: jax.Array, labels: jax.Array, weight: jax.Array) -> jax.Array:
-    """(3, 3) weighted counts [true class, predicted class] over all points."""
+    """(NUM_CLASSES, NUM_CLASSES) weighted counts [true class, predicted class] over all points."""
     predicted = jnp.argmax(logits, axis=-1)
     flat = labels * NUM_CLASSES + predicted
     weights = jnp.broadcast_to(weight[:, None], labels.shape)

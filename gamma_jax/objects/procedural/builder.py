@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
+from gamma_jax.types import JointType
 
 # Materials (rgba). Only the look of the check figures and the MJCF depend on them.
 WOOD = (0.72, 0.56, 0.38, 1.0)
@@ -163,7 +164,7 @@ def revolute_part(name: str, label: str, pieces, hinge_point, hinge_direction, o
     """A hinged part (door, lid) whose joint opens it toward `outward` for angles 0..upper."""
     pieces = tuple(pieces)
     axis = opening_axis(hinge_point, hinge_direction, centroid(pieces), outward)
-    joint = Joint(name=f"joint_{name}", type="revolute", parent=parent, child=name, axis=axis,
+    joint = Joint(name=f"joint_{name}", type=JointType.REVOLUTE, parent=parent, child=name, axis=axis,
                   origin=np.asarray(hinge_point, np.float64), lower=0.0, upper=float(upper),
                   damping=float(damping), friction=float(friction))
     return Part(name, label, pieces, joint)
@@ -172,7 +173,7 @@ def revolute_part(name: str, label: str, pieces, hinge_point, hinge_direction, o
 def prismatic_part(name: str, label: str, pieces, origin, direction, upper: float, *, damping: float,
                    friction: float, parent: str = "body") -> Part:
     """A sliding part (drawer) that opens along `direction` for 0..upper metres."""
-    joint = Joint(name=f"joint_{name}", type="prismatic", parent=parent, child=name, axis=_unit(direction),
+    joint = Joint(name=f"joint_{name}", type=JointType.PRISMATIC, parent=parent, child=name, axis=_unit(direction),
                   origin=np.asarray(origin, np.float64), lower=0.0, upper=float(upper),
                   damping=float(damping), friction=float(friction))
     return Part(name, label, tuple(pieces), joint)
@@ -180,7 +181,7 @@ def prismatic_part(name: str, label: str, pieces, origin, direction, upper: floa
 
 def continuous_part(name: str, label: str, pieces, origin, direction, *, parent: str = "body") -> Part:
     """A freely turning part (dial, knob): revolute without limits, static for evaluation."""
-    joint = Joint(name=f"joint_{name}", type="revolute", parent=parent, child=name, axis=_unit(direction),
+    joint = Joint(name=f"joint_{name}", type=JointType.REVOLUTE, parent=parent, child=name, axis=_unit(direction),
                   origin=np.asarray(origin, np.float64), lower=None, upper=None, damping=0.02, friction=0.01)
     return Part(name, label, tuple(pieces), joint)
 
