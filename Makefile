@@ -17,14 +17,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/gamma-jax demo --out out/demo
 
-# CONFIG=cpu|gpu (default: gpu when JAX sees an accelerator); renders missing data first, resumes a killed run.
+# `gamma-jax train` without CONFIG runs the recipe of this machine's shipped weights: `cpu` on a CPU (gamma_cpu), `gpu`
+# then `gpu_finetune` with an accelerator (gamma_gpu). CONFIG=smoke|cpu|gpu|gpu_finetune|paper picks one preset;
+# TRAIN_ARGS adds options (e.g. --deadline 390, --set train.epochs=4). Renders missing data, resumes a killed run.
 train: $(STAMP)
-	config=$(or $(CONFIG),$$($(BIN)/python -c 'from gamma_jax.training.config import default_preset; print(default_preset())' | tail -n 1)); \
-	$(BIN)/gamma-jax train --config $$config --out out/train/$$config
+	$(BIN)/gamma-jax train $(if $(CONFIG),--config $(CONFIG)) $(TRAIN_ARGS)
 
 # Table I (unseen instances / unseen categories, clean and with sensor realism) with the shipped weights. Defaults
 # keep it to minutes on a CPU; EVAL_ARGS="" runs the gpu preset's full splits (20 states x 5 views an object).
-EVAL_ARGS ?= --limit 12 --states 2 --views 2 --backend native
+EVAL_ARGS ?= --limit 12 --set data.states=2 --set data.views=2 --set data.render.backend=native
 eval-modeling: $(STAMP)
 	$(BIN)/gamma-jax eval table1 --config gpu $(EVAL_ARGS) --robustness --out experiments/results/modeling
 

@@ -28,7 +28,8 @@ import numpy as np
 import optax
 
 from gamma_jax.model import sampling
-from gamma_jax.model.config import FPS_MODES, config_to_dict, cpu_config, default_config
+from gamma_jax.configs import to_dict
+from gamma_jax.model.config import FPS_MODES, cpu_config, default_config
 from gamma_jax.model.losses import ArticulationTargets, articulation_loss
 from gamma_jax.model.network import ArticulationNet, count_parameters, forward
 from gamma_jax.provenance import git_commit
@@ -229,7 +230,7 @@ def main() -> None:
         except Exception as err:  # noqa: BLE001
             print(f"network fps={mode} failed: {type(err).__name__}: {str(err)[:2000]}", flush=True)
             continue
-        report["network"][mode] = {"config": config_to_dict(config), "train": train, "inference": infer}
+        report["network"][mode] = {"config": to_dict(config), "train": train, "inference": infer}
         save()
         print(f"[{time.perf_counter() - started:6.1f}s] fps={mode}: train {train['samples_per_s']:.1f} samples/s "
               f"({train['median_ms']:.1f} ms/step), inference {infer['median_ms']:.2f} ms", flush=True)

@@ -1,40 +1,42 @@
 #!/usr/bin/env bash
 # One 10-minute GPU command that does a session's accelerator work, each step time-boxed, results under $OUT:
-#   1. train the gpu preset (experiments/train_gpu.py, fused FPS) until TRAIN_DEADLINE s after the start
-#      (INIT_FROM=assets/checkpoints/gamma_gpu LEARNING_RATE=5e-4 SEG_ONLY_EPOCHS=0 warm-starts a second schedule);
-#      export the inference checkpoint (export.tar) and the training run (run.tar.part-*);
+#   1. `gamma-jax train --config $CONFIG` (default gpu: the first stage of the shipped gamma_gpu weights) until
+#      TRAIN_DEADLINE s after the start, into /tmp/run; export.tar holds the inference export (inference/), and
+#      run.tar.part-* the training run. CONFIG=gpu_finetune INIT_FROM=<stage-1 export> is the second stage. EPOCHS,
+#      LEARNING_RATE, SEG_ONLY_EPOCHS, STATES, INPUT_FRAME and TRAIN_SET ("--set a.b=c ...") change the preset;
 #   2. cloud-to-model latency with the new weights (experiments/bench_latency.py);
 #   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present (RENDER_SECONDS=0
 #      skips it);
 #   4. with MODEL_SECONDS > 0, the network speed table (experiments/bench_model.py, fused and exact FPS);
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> bash experiments/gpu_session.sh
-# Budget (H100, 2026-12-13): rendering the 328 training objects x 40 views takes ~180 s of TRAIN_DEADLINE, the first
-# epoch ~80 s (compile), later epochs of 13120 clouds ~18 s; latency needs ~120 s (two FPS modes compile), the render
-# benchmark ~60 s. Keep TRAIN_DEADLINE + 60 + LATENCY_SECONDS + RENDER_SECONDS + MODEL_SECONDS under the 600 s command limit.
+# Budget (H100, 2026-12-13): rendering the 328 training objects x 40 views takes ~100-180 s of TRAIN_DEADLINE, the
+# first epoch ~80 s (compile), later epochs of 13120 clouds ~18 s; latency needs ~120 s (two FPS modes compile), the
+# render benchmark ~60 s. Keep TRAIN_DEADLINE + 60 + LATENCY_SECONDS + RENDER_SECONDS + MODEL_SECONDS under 600 s.
 set -uo pipefail
 : "${OUT:?set OUT}"
 TRAIN_DEADLINE=${TRAIN_DEADLINE:-330}
-EPOCHS=${EPOCHS:-12}
-STATES=${STATES:-8}
+CONFIG=${CONFIG:-gpu}
 SAMPLES=${SAMPLES:-.samples}  # holds partnet_mobility_samples/ (../shared does not travel to the device)
 export PYTHONUNBUFFERED=1
 start=$(date +%s)
 quiet() { tr '\r' '\n' | grep -v "step/s\]$\|obj/s\]$\|s/obj\]$\|s/step\]$\|it/s\]$"; }
 
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/device.txt"
-timeout $((TRAIN_DEADLINE + 60)) python3 experiments/train_gpu.py --run /tmp/run --deadline "$TRAIN_DEADLINE" \
-  --seconds 100000 --epochs "$EPOCHS" --states "$STATES" --seg-only-epochs 1 --warmup-epochs 1 \
-  --validation-every 10 --checkpoint-every 400 --keep-checkpoints 1 --fps fused --input-frame "${INPUT_FRAME:-level}" \
-  ${INIT_FROM:+--init-from "$INIT_FROM"} ${LEARNING_RATE:+--learning-rate "$LEARNING_RATE"} \
-  ${SEG_ONLY_EPOCHS:+--seg-only-epochs "$SEG_ONLY_EPOCHS"} --export /tmp/export 2>&1 \
-  | quiet | tee "$OUT/train_log.txt" | tail -40
-(cd /tmp && tar -cf "$OUT/export.tar" export && tar -cf - run | split -b 15M - "$OUT/run.tar.part-")
+sets=(); for pair in "train.epochs=${EPOCHS:-}" "train.learning_rate=${LEARNING_RATE:-}" \
+  "train.seg_only_epochs=${SEG_ONLY_EPOCHS:-}" "train.init_from=${INIT_FROM:-}" "data.states=${STATES:-}" \
+  "net.input_frame=${INPUT_FRAME:-}"; do [ -n "${pair#*=}" ] && sets+=(--set "$pair"); done
+# shellcheck disable=SC2206
+sets+=(${TRAIN_SET:-})
+timeout $((TRAIN_DEADLINE + 60)) python3 -m gamma_jax.cli train --config "$CONFIG" --out /tmp/run \
+  --deadline "$TRAIN_DEADLINE" "${sets[@]}" 2>&1 | quiet | tee "$OUT/train_log.txt" | tail -40
+(cd /tmp/run && tar -cf "$OUT/export.tar" inference) && (cd /tmp && tar -cf - --exclude run/inference run \
+  | split -b 15M - "$OUT/run.tar.part-")
 echo "[$(( $(date +%s) - start )) s] training done"
 
 # latency on the real cabinet 46236 too (7236 would spend 45 s in CoACD first)
 real=(); if [ -d "$SAMPLES/partnet_mobility_samples/46236" ]; then
   mkdir -p /tmp/real && ln -sfn "$PWD/$SAMPLES/partnet_mobility_samples/46236" /tmp/real/46236 && real=(--shared /tmp/real); fi
-timeout "${LATENCY_SECONDS:-120}" python3 experiments/bench_latency.py --checkpoint /tmp/export --out "$OUT" --objects 6 \
+timeout "${LATENCY_SECONDS:-120}" python3 experiments/bench_latency.py --checkpoint /tmp/run/inference --out "$OUT" --objects 6 \
   --repeats 5 --modes fused exact "${real[@]}" 2>&1 | quiet | tail -12
 echo "[$(( $(date +%s) - start )) s] latency done"
 if [ "${RENDER_SECONDS:-90}" -gt 0 ]; then

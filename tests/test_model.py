@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from gamma_jax.model import sampling
-from gamma_jax.model.config import (NetConfig, architecture_dict, config_from_dict, config_to_dict, cpu_config,
-                                    default_config, get_config)
+from gamma_jax.configs import ConfigError, from_dict, to_dict
+from gamma_jax.model.config import NetConfig, architecture_dict, cpu_config, default_config, get_config
 from gamma_jax.model.losses import ArticulationTargets, articulation_loss
 from gamma_jax.model.network import (ArticulationNet, NetOutput, apply_model, check_cloud, count_parameters, forward,
                                      init_model)
@@ -172,23 +172,23 @@ def test_gather_and_three_nn_interpolation_match_numpy(method):
 # ------------------------------------------------------------------------------------------------ configs
 
 def test_configs_serialise_and_validate():
-    for name in ("cpu", "gpu"):
+    for name in ("cpu", "gpu", "authors"):
         config = get_config(name)
-        data = json.loads(json.dumps(config_to_dict(config)))
-        assert config_from_dict(data) == config
-    assert get_config("gpu") == default_config() and default_config().num_points == 10000
+        data = json.loads(json.dumps(to_dict(config)))
+        assert from_dict(NetConfig, data) == config
+    assert get_config("authors") == default_config() and default_config().num_points == 10000
     fused = dataclasses.replace(default_config(), fps="fused", ball_query="top_k")
     assert architecture_dict(fused) == architecture_dict(default_config()) and fused != default_config()
     assert architecture_dict(cpu_config()) != architecture_dict(default_config())
     assert default_config().fps == "exact" and cpu_config().num_points == 2048
-    with pytest.raises(ValueError, match="unknown network config"):
+    with pytest.raises(ValueError, match="unknown net config"):
         get_config("tpu")
     with pytest.raises(ValueError, match="fps must be one of"):
         dataclasses.replace(cpu_config(), fps="fastest")
     with pytest.raises(ValueError, match="one FP MLP per SA level"):
         dataclasses.replace(cpu_config(), fp_mlps=((8,),))
-    with pytest.raises(TypeError):
-        config_from_dict({**config_to_dict(cpu_config()), "surprise": 1})
+    with pytest.raises(ConfigError, match="surprise"):
+        from_dict(NetConfig, {**to_dict(cpu_config()), "surprise": 1})
 
 
 @pytest.mark.parametrize("config, expected", [(default_config(), DEFAULT_PARAMS), (cpu_config(), CPU_PARAMS)],

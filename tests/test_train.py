@@ -26,13 +26,14 @@ from gamma_jax.data.shards import ShardError, read_shard, write_shard
 from gamma_jax.model.config import NetConfig, SALevel
 from gamma_jax.model.network import ArticulationNet
 from gamma_jax.sim.camera import Intrinsics
-from gamma_jax.train import train
+from gamma_jax.configs import from_dict, names, to_dict
 from gamma_jax.training.checkpoint import load_checkpoint, read_record
-from gamma_jax.training.config import (ConfigMismatchError, DataSource, TrainConfig, default_preset, from_json,
-                                       to_json)
+from gamma_jax.training.config import ConfigMismatchError, DataSource, TrainConfig, default_recipe
 from gamma_jax.training.config import cpu_config as cpu_train_config
 from gamma_jax.training.config import get_config as get_train_config
 from gamma_jax.training.loop import fit
+from gamma_jax.training.progress import ConsoleProgress
+from gamma_jax.training.run import train
 from gamma_jax.training.step import learning_rate_schedule
 
 
@@ -149,7 +150,15 @@ def trained(tiny_data, tmp_path_factory):
     """One uninterrupted run of the tiny config (8 epochs of 8 steps), shared by the tests below."""
     out = tmp_path_factory.mktemp("uninterrupted")
     config = tiny_train_config(tiny_data)
-    summary = train(config, out, net_config=tiny_net(), progress=False)
+    events, console = [], ConsoleProgress(out, title="tiny")  # the command line's callback draws curves.png
+
+    def progress_fn(step, metrics):
+        events.append((step, dict(metrics)))
+        console(step, metrics)
+
+    summary = train(config, out, net_config=tiny_net(), progress_fn=progress_fn)
+    console.close()
+    summary["events"] = events
     return config, out, summary
 
 
@@ -171,13 +180,20 @@ def test_tiny_network_visibly_learns(trained):
     assert 0 < last["lr"] < 0.5 * max(h["lr"] for h in history)  # cosine decay toward lr/100
     assert (out / "curves.png").stat().st_size > 10_000
     assert summary["epoch"] == 8 and summary["val_seg_accuracy"] == last["val_seg_accuracy"]
+    # progress arrives through the callback: the data, every 10th step and each epoch's end, with the epoch's line
+    kinds = [metrics["event"] for _, metrics in summary["events"]]
+    assert kinds[0] == "data" and kinds.count("epoch") == 8
+    steps = [step for step, metrics in summary["events"] if metrics["event"] == "step"]
+    assert all(s % 10 == 0 or s % 8 == 0 for s in steps) and 10 in steps and 64 in steps
+    epochs = [metrics for _, metrics in summary["events"] if metrics["event"] == "epoch"]
+    assert [{k: v for k, v in e.items() if k != "event"} for e in epochs] == history
 
 
 def test_resumed_run_ends_with_identical_parameters(trained, tiny_data, tmp_path):
     config, out, _ = trained
-    stopped = fit(config, tmp_path, net_config=tiny_net(), stop_after_steps=23, progress=False)  # killed mid-epoch
-    assert stopped.interrupted and int(stopped.state.step) == 23 and len(stopped.history) == 2
-    resumed = fit(config, tmp_path, net_config=tiny_net(), progress=False)
+    stopped = fit(config, tmp_path, net_config=tiny_net(), stop_after_steps=23)  # killed mid-epoch
+    assert stopped.stopped == "steps" and int(stopped.state.step) == 23 and len(stopped.history) == 2
+    resumed = fit(config, tmp_path, net_config=tiny_net())
     assert resumed.resumed_from == 20 and not resumed.interrupted  # last checkpoint before the kill
     _, reference = load_checkpoint(out)
     _, variables = load_checkpoint(tmp_path)
@@ -192,9 +208,9 @@ def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp
     config, out, summary = trained
     wider = dataclasses.replace(tiny_net(), head_width=48)
     with pytest.raises(ConfigMismatchError, match=r"net\.head_width: 32 in the checkpoint, 48 here"):
-        fit(config, out, net_config=wider, progress=False)
+        fit(config, out, net_config=wider)
     with pytest.raises(ConfigMismatchError, match=r"train\.batch_size"):
-        fit(dataclasses.replace(config, batch_size=8), out, net_config=tiny_net(), progress=False)
+        fit(dataclasses.replace(config, batch_size=8), out, net_config=tiny_net())
     with pytest.raises(ConfigMismatchError, match=r"net\.sa_levels"):
         load_checkpoint(out, expected=dataclasses.replace(tiny_net(), sa_levels=tiny_net().sa_levels[:1],
                                                           fp_mlps=((32,),)))
@@ -206,7 +222,8 @@ def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp
     for a, b in zip(jax.tree.leaves(from_training), jax.tree.leaves(variables), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     record = read_record(exported)
-    assert record["epochs"] == 8 and record["data"]["train"]["seed"] == tiny_data_config().seed
+    assert record["epochs"] == 8 and record["data"]["train"]["seed"] == tiny_data_config().seed and record["finished"]
+    assert from_dict(TrainConfig, record["configs"]["train"]) == config  # the record's configs load back
     assert record["final"]["val_mean_iou"] == summary["val_mean_iou"] and record["device"] and record["commit"]
     assert sum(f.stat().st_size for f in exported.rglob("*") if f.is_file()) < 2_000_000
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
@@ -223,7 +240,7 @@ def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp
 def test_missing_data_is_reported_with_the_command_to_make_it(tmp_path):
     config = tiny_train_config({"train": str(tmp_path / "train"), "validation": str(tmp_path / "validation")})
     with pytest.raises(FileNotFoundError, match="gamma-jax data generate --config cpu --split train"):
-        train(config, tmp_path / "run", net_config=tiny_net(), progress=False)
+        train(config, tmp_path / "run", net_config=tiny_net())
 
 
 SHARDED = r"""
@@ -279,15 +296,15 @@ def test_data_parallel_over_two_devices_matches_one(tiny_data):
 
 
 def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
-    cpu, gpu = get_train_config("cpu"), get_train_config("gpu")
-    assert default_preset() == "cpu"  # JAX_PLATFORMS=cpu in the tests
-    assert (gpu.batch_size, gpu.seg_only_epochs, gpu.warmup_epochs, gpu.learning_rate) == (16, 5, 10.0, 1e-3)
+    cpu, paper = get_train_config("cpu"), get_train_config("paper")
+    assert default_recipe() == ("cpu",)  # JAX_PLATFORMS=cpu in the tests
+    assert (paper.batch_size, paper.seg_only_epochs, paper.warmup_epochs, paper.learning_rate) == (16, 5, 10.0, 1e-3)
     assert cpu.augment.enabled and not cpu.sensor.enabled and cpu.seg_only_epochs < cpu.epochs
-    for config in (cpu, gpu):
-        assert from_json(TrainConfig, json.loads(json.dumps(to_json(config)))) == config
+    for config in map(get_train_config, names("train")):
+        assert from_dict(TrainConfig, json.loads(json.dumps(to_dict(config)))) == config
     with pytest.raises(ValueError, match="unknown train config"):
         get_train_config("tpu")
-    schedule = learning_rate_schedule(gpu, steps_per_epoch=100)
+    schedule = learning_rate_schedule(paper, steps_per_epoch=100)
     assert float(schedule(0)) == pytest.approx(1e-5, rel=1e-4)
     assert float(schedule(1000)) == pytest.approx(1e-3, rel=1e-4)  # end of the 10 warm-up epochs
     assert float(schedule(10_000)) == pytest.approx(1e-5, rel=1e-3)  # cosine down to lr / 100
@@ -296,9 +313,9 @@ def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
 def test_time_budget_checkpoints_and_resumes_identically(trained, tmp_path):
     """A time-boxed call (the GPU machine's 10-minute commands) saves where it stops; the next call continues."""
     config, out, _ = trained
-    stopped = fit(config, tmp_path, net_config=tiny_net(), time_budget_s=0.0, progress=False)
-    assert stopped.interrupted and int(stopped.state.step) == 1
-    resumed = fit(config, tmp_path, net_config=tiny_net(), progress=False)
+    stopped = fit(config, tmp_path, net_config=tiny_net(), time_budget_s=0.0)
+    assert stopped.stopped == "time" and int(stopped.state.step) == 1
+    resumed = fit(config, tmp_path, net_config=tiny_net())
     assert resumed.resumed_from == 1 and not resumed.interrupted
     _, reference = load_checkpoint(out)
     _, variables = load_checkpoint(tmp_path)

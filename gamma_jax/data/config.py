@@ -1,13 +1,17 @@
-"""Dataset configurations: a `cpu` preset small enough for a laptop and a `gpu` preset at the paper's scale.
+"""Dataset configurations: presets from a smoke test to the paper's scale (see `PRESETS`, in gamma_jax.configs).
 
 Paper: 562 objects (328 train, 94 validation, 140 test), 20 joint states x 5 views an object, 448x448 depth resampled
 to 10000 points. Our test set is split in two: unseen instances of the training categories and unseen categories.
+`RENDER_PRESETS` are the two ways of rendering an object (CPU: 160x160 rays -> 2048 points, native caster; GPU:
+448x448 -> 10000 points, polytope caster) that the data presets use.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 
+from gamma_jax.configs.serialize import FrozenMapping
 from gamma_jax.objects.types import TRAINING_CATEGORIES, UNSEEN_CATEGORIES
 from gamma_jax.sim.camera import CameraRanges, Intrinsics
 from gamma_jax.sim.render import Padding, RenderConfig
@@ -24,11 +28,21 @@ class DataConfig:
     """How many objects per category each split holds, and how each object is rendered."""
 
     name: str
-    objects_per_category: dict[str, int]  # split -> objects of each of its categories
+    objects_per_category: Mapping[str, int]  # split -> objects of each of its categories (every split)
     states: int
     views: int
     render: RenderConfig
     seed: int = 20240
+
+    def __post_init__(self):
+        counts = self.objects_per_category
+        if not isinstance(counts, Mapping) or set(counts) != set(SPLITS):
+            raise ValueError(f"objects_per_category needs a count for each split {SPLITS}, got {counts!r}")
+        if any(isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in counts.values()):
+            raise ValueError(f"objects_per_category: counts must be ints >= 0, got {dict(counts)}")
+        if self.states < 1 or self.views < 1:
+            raise ValueError(f"states and views must be >= 1, got {self.states} and {self.views}")
+        object.__setattr__(self, "objects_per_category", FrozenMapping(counts))  # hashable, still a dict
 
     def categories(self, split: str) -> tuple[str, ...]:
         check_split(split)
@@ -44,34 +58,53 @@ def check_split(split: str) -> None:
         raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
 
 
+def cpu_render() -> RenderConfig:
+    """160x160 rays resampled to 2048 points with MuJoCo's native ray caster (the 2-core CPU path)."""
+    return RenderConfig(intrinsics=Intrinsics(160, 160), ranges=CameraRanges(), num_points=2048, chunk=4096,
+                        backend="native")
+
+
+def gpu_render() -> RenderConfig:
+    """448x448 rays resampled to 10000 points (the authors' clouds) with the polytope caster (the accelerator
+    path), split-wide padding so one compiled program serves nearly every object."""
+    return RenderConfig(intrinsics=Intrinsics(448, 448), ranges=CameraRanges(), num_points=10000, chunk=8192,
+                        backend="polytope", padding=SPLIT_PADDING)
+
+
+def smoke_config() -> DataConfig:
+    """A smoke test: 3/1/1/1 objects a category, 4 states x 2 views, cpu rendering (96 training clouds)."""
+    return DataConfig(name="smoke", objects_per_category={"train": 3, "validation": 1, "unseen-instances": 1,
+                                                          "unseen-categories": 1},
+                      states=4, views=2, render=cpu_render())
+
+
 def cpu_config() -> DataConfig:
-    """Minutes on a 2-core CPU: 3/1/1/1 objects a category, 4 states x 2 views, 160x160 rays -> 2048 points."""
-    return DataConfig(
-        name="cpu",
-        objects_per_category={"train": 3, "validation": 1, "unseen-instances": 1, "unseen-categories": 1},
-        states=4,
-        views=2,
-        render=RenderConfig(intrinsics=Intrinsics(160, 160), ranges=CameraRanges(), num_points=2048, chunk=4096,
-                            backend="native"),
-    )
+    """What the shipped gamma_cpu weights trained on: 50 training objects a category (200 objects x 4 states x 2
+    views = 1600 clouds of 2048 points), 1 object a category in the other splits."""
+    return DataConfig(name="cpu", objects_per_category={"train": 50, "validation": 1, "unseen-instances": 1,
+                                                        "unseen-categories": 1},
+                      states=4, views=2, render=cpu_render())
 
 
 def gpu_config() -> DataConfig:
-    """The paper's scale: 328 train / 94 validation / 80 + 60 test objects, 20 states x 5 views, 448x448 -> 10000."""
-    return DataConfig(
-        name="gpu",
-        objects_per_category={"train": 82, "validation": 24, "unseen-instances": 20, "unseen-categories": 20},
-        states=20,
-        views=5,
-        render=RenderConfig(intrinsics=Intrinsics(448, 448), ranges=CameraRanges(), num_points=10000, chunk=8192,
-                            backend="polytope", padding=SPLIT_PADDING),
-    )
+    """The paper's scale: 328 train / 96 validation / 80 + 60 test objects, 20 states x 5 views, 448x448 -> 10000."""
+    return DataConfig(name="gpu", objects_per_category={"train": 82, "validation": 24, "unseen-instances": 20,
+                                                        "unseen-categories": 20},
+                      states=20, views=5, render=gpu_render())
 
 
-PRESETS = {"cpu": cpu_config, "gpu": gpu_config}
+def gpu_train_config() -> DataConfig:
+    """What the shipped gamma_gpu weights trained on: the gpu preset with 8 joint states an object (328 objects x 40
+    views = 13120 clouds, rendered into the accelerator host's memory)."""
+    return dataclasses.replace(gpu_config(), name="gpu_train", states=8)
+
+
+PRESETS = {"smoke": smoke_config, "cpu": cpu_config, "gpu": gpu_config, "gpu_train": gpu_train_config}
+RENDER_PRESETS = {"cpu": cpu_render, "gpu": gpu_render}
 
 
 def get_config(name: str) -> DataConfig:
-    if name not in PRESETS:
-        raise ValueError(f"unknown data config {name!r}; expected one of {tuple(PRESETS)}")
-    return PRESETS[name]()
+    """The data preset `name` (`gamma_jax.configs.get("data", name)`)."""
+    from gamma_jax.configs import get
+
+    return get("data", name)

@@ -1,8 +1,9 @@
 """Network configuration: a frozen, JSON-serialisable description of the PointNet++ MSG articulation network.
 
-`default_config()` is the authors' network (GAMMA's PointNet++ MSG segmentation backbone, N = 10000 points, used by
-the gpu preset); `cpu_config()` is a narrower PointNet++ MSG of the same shape that trains on a 2-core CPU on
-N = 2048-point clouds. Checkpoints store `config_to_dict(config)` and refuse to load into another configuration, so
+`default_config()` is the authors' network (GAMMA's PointNet++ MSG segmentation backbone, N = 10000 points; preset
+"authors"); `gpu_config()` is the same network as the shipped gamma_gpu weights use it (gravity-levelled input, fused
+FPS); `cpu_config()` is a narrower PointNet++ MSG of the same shape that trains on a 2-core CPU on N = 2048-point
+clouds. Checkpoints store `gamma_jax.configs.to_dict(config)` and refuse to load into another configuration, so
 every field is a plain int / float / str / tuple.
 
 Parameter counts (trainable `params` only, BatchNorm running statistics not counted):
@@ -14,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from gamma_jax.configs.serialize import to_dict
 from gamma_jax.data.frames import check_input_frame
 
 FPS_MODES = ("exact", "fused", "strided")
@@ -105,9 +107,9 @@ class NetConfig:
 
 
 def default_config() -> NetConfig:
-    """The authors' PointNet++ MSG (xyz input, N = 10000): 1.94 M parameters with the heads."""
+    """The authors' PointNet++ MSG (xyz input in the camera frame, N = 10000): 1.94 M parameters with the heads."""
     return NetConfig(
-        name="gpu",
+        name="authors",
         num_points=10000,
         sa_levels=(
             SALevel(1024, (0.05, 0.1), (16, 32), ((16, 16, 32), (32, 32, 64))),
@@ -135,30 +137,22 @@ def cpu_config() -> NetConfig:
     )
 
 
+def gpu_config() -> NetConfig:
+    """The authors' network as the shipped gamma_gpu weights use it: gravity-levelled input clouds
+    (`gamma_jax.data.frames`) and the fused GPU farthest-point-sampling kernel (the same indices as "exact")."""
+    return dataclasses.replace(default_config(), name="gpu", fps="fused", input_frame="level")
+
+
+PRESETS = {"cpu": cpu_config, "gpu": gpu_config, "authors": default_config}
+
+
 def get_config(name: str) -> NetConfig:
-    """'cpu' or 'gpu' (= default_config)."""
-    presets = {"cpu": cpu_config, "gpu": default_config, "default": default_config}
-    if name not in presets:
-        raise ValueError(f"unknown network config {name!r}; choose one of {sorted(presets)}")
-    return presets[name]()
+    """The network preset `name` (`gamma_jax.configs.get("net", name)`)."""
+    from gamma_jax.configs import get
 
-
-def config_to_dict(config: NetConfig) -> dict[str, Any]:
-    """JSON-ready dict (tuples become lists)."""
-    return dataclasses.asdict(config)
+    return get("net", name)
 
 
 def architecture_dict(config: NetConfig) -> dict[str, Any]:
-    """`config_to_dict` without the RUNTIME_FIELDS: what two configs must share for one's weights to fit the other."""
-    return {k: v for k, v in config_to_dict(config).items() if k not in RUNTIME_FIELDS}
-
-
-def config_from_dict(data: dict[str, Any]) -> NetConfig:
-    """Inverse of `config_to_dict` (lists back to tuples); unknown keys are an error."""
-    data = dict(data)
-    levels = tuple(
-        SALevel(int(lv["num_centroids"]), tuple(float(r) for r in lv["radii"]),
-                tuple(int(k) for k in lv["num_samples"]), tuple(tuple(int(c) for c in m) for m in lv["mlps"]))
-        for lv in data.pop("sa_levels"))
-    fp = tuple(tuple(int(c) for c in m) for m in data.pop("fp_mlps"))
-    return NetConfig(sa_levels=levels, fp_mlps=fp, **data)
+    """`to_dict(config)` without the RUNTIME_FIELDS: what two configs must share for one's weights to fit the other."""
+    return {k: v for k, v in to_dict(config).items() if k not in RUNTIME_FIELDS}

@@ -18,9 +18,10 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
-from gamma_jax.model.config import RUNTIME_FIELDS, NetConfig, config_from_dict, config_to_dict
+from gamma_jax.configs import check_same, from_dict, to_dict
+from gamma_jax.model.config import RUNTIME_FIELDS, NetConfig
 from gamma_jax.model.network import ArticulationNet
-from gamma_jax.training.config import TrainConfig, check_same, from_json, to_json
+from gamma_jax.training.config import TrainConfig
 
 STATE, CONFIG = "state", "config"
 VARIABLES, NET_CONFIG, RECORD = "variables", "net_config.json", "record.json"
@@ -28,7 +29,7 @@ VARIABLES, NET_CONFIG, RECORD = "variables", "net_config.json", "record.json"
 
 def run_configs(config: TrainConfig, net_config: NetConfig) -> dict:
     """The JSON saved with every checkpoint (and as `config.json` beside them)."""
-    return {"train": to_json(config), "net": json.loads(json.dumps(config_to_dict(net_config)))}
+    return {"train": to_dict(config), "net": to_dict(net_config)}
 
 
 def checkpoint_manager(directory: str | os.PathLike, keep: int) -> ocp.CheckpointManager:
@@ -80,7 +81,7 @@ def save_inference_checkpoint(folder: str | os.PathLike, net_config: NetConfig, 
     with ocp.StandardCheckpointer() as checkpointer:
         checkpointer.save(folder / VARIABLES, jax.device_get(variables))
         checkpointer.wait_until_finished()
-    (folder / NET_CONFIG).write_text(json.dumps(config_to_dict(net_config), indent=1))
+    (folder / NET_CONFIG).write_text(json.dumps(to_dict(net_config), indent=1))
     (folder / RECORD).write_text(json.dumps(record, indent=1))
     return folder
 
@@ -103,7 +104,7 @@ def load_checkpoint(path: str | os.PathLike, expected: NetConfig | None = None) 
         raise FileNotFoundError(f"{directory}: no saved steps")
     saved = saved_configs(manager, step)
     net_config = _checked(saved["net"], expected, directory / str(step))
-    train_config = from_json(TrainConfig, saved["train"])
+    train_config = from_dict(TrainConfig, saved["train"])
     from gamma_jax.training.step import Parallel, abstract_state, make_optimizer
 
     # The optimiser state's structure does not depend on the schedule's length: one step per epoch will do.
@@ -123,10 +124,10 @@ def _architecture(net: dict) -> dict:
 def _checked(saved: dict, expected: NetConfig | None, where: Path) -> NetConfig:
     """The saved NetConfig; with `expected`, its architecture must match, and its runtime fields are used."""
     if expected is None:
-        return config_from_dict(saved)
-    wanted = json.loads(json.dumps(config_to_dict(expected)))
+        return from_dict(NetConfig, saved)
+    wanted = to_dict(expected)
     check_same("net", _architecture(saved), _architecture(wanted), str(where))
-    return config_from_dict({**saved, **{k: wanted[k] for k in RUNTIME_FIELDS if k in wanted}})
+    return from_dict(NetConfig, {**saved, **{k: wanted[k] for k in RUNTIME_FIELDS if k in wanted}})
 
 
 def read_record(folder: str | os.PathLike) -> dict[str, Any]:

@@ -1,34 +1,46 @@
-"""Training configurations: frozen dataclasses with a `cpu` preset (minutes on 2 cores) and a `gpu` preset (the
-paper's recipe), JSON round trips, and field-by-field comparison for resuming and loading checkpoints.
+"""Training configurations: frozen dataclasses, and the presets that made (and remake) the shipped weights.
 
-The authors' recipe: batch 16, Adam 1e-3, 10 warm-up epochs then cosine decay to lr/100, segmentation loss only for
-the first 5 epochs, the paper's augmentation on. The cpu preset scales the epoch counts down with the run length.
+- `smoke`: minutes on 2 cores (12 training objects, 15 short epochs): checks that the pipeline runs, nothing more.
+- `cpu`: the recipe of the shipped gamma_cpu weights (200 training objects, batch 8, 20 epochs; its record.json).
+- `gpu` then `gpu_finetune`: the two stages of the shipped gamma_gpu weights (its record.json): clouds rendered into
+  memory on the accelerator, 12 planned epochs at 1e-3, then a warm start at 5e-4 for 8 more.
+- `paper`: the authors' schedule (batch 16, Adam 1e-3, 10 warm-up epochs then cosine to lr/100, 100 epochs,
+  segmentation loss only for the first 5) at the paper's data scale.
+`default_recipe()` is what `gamma-jax train` (and `make train`) runs without `--config`: the shipped weights' recipe
+for this machine.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import typing
-from typing import Any
 
+from gamma_jax.configs.compare import ConfigMismatchError, check_same  # noqa: F401  (checkpoint checks use them)
 from gamma_jax.data.augment import AugmentConfig, SensorConfig
 
 
 @dataclasses.dataclass(frozen=True)
 class DataSource:
-    """Where the training and validation clouds live; `preset` (gamma_jax.data.config) renders missing shard
-    directories when `generate_missing` is on."""
+    """Where the training and validation clouds come from: the data preset `preset` (gamma_jax.data.config),
+    either as shard directories (rendered where missing when `generate_missing` is on; resumable) or, with
+    `in_memory`, rendered into host memory at the start of every call (the accelerator path: no disk round trip).
+    `validation_every` keeps every k-th validation cloud."""
 
     preset: str = "cpu"
     train_dir: str = "out/data/cpu/train"
     validation_dir: str = "out/data/cpu/validation"
     generate_missing: bool = True
+    in_memory: bool = False
+    validation_every: int = 1
+
+    def __post_init__(self):
+        if self.validation_every < 1:
+            raise ValueError(f"validation_every must be >= 1, got {self.validation_every}")
 
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """One training run: network preset, data, optimisation schedule (in epochs), augmentation, checkpoints, seed."""
+    """One training run: network preset, data, optimisation schedule (in epochs), augmentation, checkpoints, seed.
+    `init_from` warm-starts a new run from a checkpoint's weights (fresh optimiser, this schedule)."""
 
     name: str
     net: str  # gamma_jax.model.config preset name
@@ -44,92 +56,73 @@ class TrainConfig:
     checkpoint_every: int = 500  # steps
     keep_checkpoints: int = 3
     seed: int = 0
+    init_from: str | None = None
+
+    def __post_init__(self):
+        for name in ("batch_size", "epochs", "checkpoint_every", "keep_checkpoints"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.seg_only_epochs <= self.epochs:
+            raise ValueError(f"seg_only_epochs must be in [0, epochs={self.epochs}], got {self.seg_only_epochs}")
+        if self.warmup_epochs < 0 or self.learning_rate <= 0:
+            raise ValueError(f"warmup_epochs must be >= 0 and learning_rate > 0, got {self.warmup_epochs} and "
+                             f"{self.learning_rate}")
 
 
-def cpu_config() -> TrainConfig:
-    """The cpu data preset (96 training clouds of 2048 points) and cpu network: batch 4, 15 epochs (360 steps),
-    1 warm-up epoch, 2 segmentation-only epochs; about 2-3 minutes on a 2-core CPU."""
-    return TrainConfig(name="cpu", net="cpu", data=DataSource(), batch_size=4, epochs=15, seg_only_epochs=2,
+def shards(preset: str, **changes) -> DataSource:
+    """Shard directories out/data/PRESET/{train,validation} of data preset `preset`."""
+    return DataSource(preset=preset, train_dir=f"out/data/{preset}/train",
+                      validation_dir=f"out/data/{preset}/validation", **changes)
+
+
+def smoke_config() -> TrainConfig:
+    """The smoke data preset (96 training clouds of 2048 points), cpu network, batch 4, 15 epochs (360 steps)."""
+    return TrainConfig(name="smoke", net="cpu", data=shards("smoke"), batch_size=4, epochs=15, seg_only_epochs=2,
                        warmup_epochs=1.0, checkpoint_every=72)
 
 
+def cpu_config() -> TrainConfig:
+    """gamma_cpu's recipe: the cpu data preset (1600 clouds of 2048 points), cpu network, batch 8, 20 epochs
+    (4000 steps), 2 segmentation-only, 1 warm-up, Adam 1e-3 cosine to 1e-5."""
+    return TrainConfig(name="cpu", net="cpu", data=shards("cpu"), batch_size=8, epochs=20, seg_only_epochs=2,
+                       warmup_epochs=1.0, checkpoint_every=200)
+
+
 def gpu_config() -> TrainConfig:
-    """The paper's recipe on the gpu data preset: batch 16, 100 epochs, 10 warm-up, 5 segmentation-only."""
-    data = DataSource(preset="gpu", train_dir="out/data/gpu/train", validation_dir="out/data/gpu/validation")
-    return TrainConfig(name="gpu", net="gpu", data=data, batch_size=16, epochs=100, seg_only_epochs=5,
-                       warmup_epochs=10.0, checkpoint_every=1000)
+    """gamma_gpu's first stage: the gpu_train data (13120 clouds of 10000 points) rendered into memory, every
+    10th validation cloud, the gpu network, batch 16, 12 epochs, 1 segmentation-only, 1 warm-up, Adam 1e-3."""
+    data = shards("gpu_train", in_memory=True, validation_every=10)
+    return TrainConfig(name="gpu", net="gpu", data=data, batch_size=16, epochs=12, seg_only_epochs=1,
+                       warmup_epochs=1.0, checkpoint_every=400, keep_checkpoints=1)
 
 
-PRESETS = {"cpu": cpu_config, "gpu": gpu_config}
+def gpu_finetune_config() -> TrainConfig:
+    """gamma_gpu's second stage: a warm start from the first stage's export, Adam 5e-4, 8 epochs, no
+    segmentation-only epoch."""
+    return dataclasses.replace(gpu_config(), name="gpu_finetune", epochs=8, seg_only_epochs=0, learning_rate=5e-4,
+                               init_from="out/train/gpu/inference")
 
 
-def default_preset() -> str:
-    """'gpu' when JAX sees an accelerator, else 'cpu'."""
+def paper_config() -> TrainConfig:
+    """The authors' recipe on the gpu data preset: batch 16, 100 epochs, 10 warm-up, 5 segmentation-only."""
+    return TrainConfig(name="paper", net="authors", data=shards("gpu"), batch_size=16, epochs=100,
+                       seg_only_epochs=5, warmup_epochs=10.0, checkpoint_every=1000)
+
+
+PRESETS = {"smoke": smoke_config, "cpu": cpu_config, "gpu": gpu_config, "gpu_finetune": gpu_finetune_config,
+           "paper": paper_config}
+
+
+def default_recipe() -> tuple[str, ...]:
+    """The presets, in order, that made the shipped weights of this machine's kind: ('gpu', 'gpu_finetune') when
+    JAX sees an accelerator, else ('cpu',)."""
     import jax
 
-    return "cpu" if jax.default_backend() == "cpu" else "gpu"
+    return ("cpu",) if jax.default_backend() == "cpu" else ("gpu", "gpu_finetune")
 
 
 def get_config(name: str) -> TrainConfig:
-    if name not in PRESETS:
-        raise ValueError(f"unknown train config {name!r}; expected one of {tuple(PRESETS)}")
-    return PRESETS[name]()
+    """The training preset `name` (`gamma_jax.configs.get("train", name)`)."""
+    from gamma_jax.configs import get
 
-
-class ConfigMismatchError(ValueError):
-    """A checkpoint was written under another configuration; names every field that differs."""
-
-
-def to_json(config: Any) -> Any:
-    """A dataclass (nested) as JSON-ready dicts and lists."""
-    return json.loads(json.dumps(dataclasses.asdict(config) if dataclasses.is_dataclass(config) else config))
-
-
-def from_json(cls: type, data: Any) -> Any:
-    """Rebuild a (nested) frozen dataclass from `to_json` output; JSON lists become tuples where the field says so."""
-    return _build(cls, data)
-
-
-def _build(kind: Any, value: Any) -> Any:
-    origin = typing.get_origin(kind)
-    if dataclasses.is_dataclass(kind):
-        hints = typing.get_type_hints(kind)
-        names = {f.name for f in dataclasses.fields(kind) if f.init}
-        unknown = set(value) - names
-        if unknown:
-            raise ConfigMismatchError(f"{kind.__name__} has no fields {sorted(unknown)}")
-        return kind(**{k: _build(hints[k], v) for k, v in value.items()})
-    if origin is tuple:
-        args = typing.get_args(kind)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_build(args[0], v) for v in value)
-        if args:
-            return tuple(_build(a, v) for a, v in zip(args, value))
-        return tuple(value)
-    if isinstance(value, list):
-        return tuple(value)
-    return value
-
-
-def config_differences(saved: Any, current: Any, prefix: str = "") -> list[str]:
-    """Dotted field names (with both values) where two JSON config trees differ."""
-    if isinstance(saved, dict) and isinstance(current, dict):
-        out = []
-        for key in sorted(set(saved) | set(current), key=str):
-            name = f"{prefix}.{key}" if prefix else str(key)
-            if key not in saved:
-                out.append(f"{name}: not in the checkpoint, {current[key]!r} here")
-            elif key not in current:
-                out.append(f"{name}: {saved[key]!r} in the checkpoint, not in this config")
-            else:
-                out += config_differences(saved[key], current[key], name)
-        return out
-    return [] if saved == current else [f"{prefix}: {saved!r} in the checkpoint, {current!r} here"]
-
-
-def check_same(what: str, saved: Any, current: Any, where: str) -> None:
-    """Raise ConfigMismatchError naming each differing field of `what` between a checkpoint and this run."""
-    differences = config_differences(saved, current)
-    if differences:
-        raise ConfigMismatchError(f"{where}: the checkpoint's {what} differs from this one: "
-                                  + "; ".join(f"{what}.{d}" for d in differences))
+    return get("train", name)

@@ -3,9 +3,14 @@
 `fit` picks up the latest checkpoint under `out_dir/checkpoints` (after checking that it was written under the same
 TrainConfig and NetConfig), so a killed run restarted with the same arguments ends with exactly the parameters of an
 uninterrupted one: batches depend only on (seed, epoch), random draws only on (seed, step). Per epoch it appends a
-JSON line to `metrics.jsonl` and redraws `curves.png`: epoch, step, lr, seg_only, train_* (the step metrics
-averaged over the epoch: loss, seg_accuracy and every *_loss part), val_* (`evaluate`; val_seconds), samples_per_s
-(training steps only, compilation excluded) and seconds (the epoch's training time).
+JSON line to `metrics.jsonl`: epoch, step, lr, seg_only, train_* (the step metrics averaged over the epoch: loss,
+seg_accuracy and every *_loss part), val_* (`evaluate`; val_seconds), samples_per_s (training steps only,
+compilation excluded) and seconds (the epoch's training time).
+
+Progress goes to `progress_fn(step, metrics)` (as brax's trainers): every LOG_EVERY steps with
+`{"event": "step", "epoch", "epochs", "epoch_step", "steps_per_epoch", "loss", "samples_per_s"}` and after each
+epoch with `{"event": "epoch", **that epoch's metrics line}`. The loop itself prints and draws nothing
+(`gamma_jax.training.progress.ConsoleProgress` is the command line's callback).
 """
 
 from __future__ import annotations
@@ -16,9 +21,11 @@ import os
 import time
 from pathlib import Path
 
+from collections.abc import Callable, Mapping
+from typing import Any
+
 import jax
 import numpy as np
-from tqdm import tqdm
 
 from gamma_jax.data.loader import (ArticulationData, epoch_batches, eval_batches, in_input_frame, load_dataset,
                                     steps_per_epoch)
@@ -28,12 +35,13 @@ from gamma_jax.model.network import ArticulationNet
 from gamma_jax.provenance import device_description, git_commit
 from gamma_jax.training.checkpoint import checkpoint_manager, restore_latest, run_configs, save_checkpoint
 from gamma_jax.training.config import TrainConfig
-from gamma_jax.training.plot import plot_curves
 from gamma_jax.training.step import (NUM_CLASSES, Parallel, TrainState, abstract_state, create_state,
                                      learning_rate_schedule, make_eval_step, make_optimizer, make_train_step)
 
 CLASS_NAMES = ("static", "revolute", "prismatic")
-METRICS, CURVES, CONFIG_JSON = "metrics.jsonl", "curves.png", "config.json"
+METRICS, CONFIG_JSON = "metrics.jsonl", "config.json"
+LOG_EVERY = 10  # steps between "step" progress reports
+ProgressFn = Callable[[int, Mapping[str, Any]], None]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,8 +49,13 @@ class FitResult:
     state: TrainState
     net_config: NetConfig
     history: list[dict]  # one metrics dict per finished epoch
-    interrupted: bool  # stopped by `stop_after_steps` before the last step
+    stopped: str | None  # None: the schedule ran to its end; "time": the time budget (checkpoint saved); "steps":
+    # `stop_after_steps` (nothing saved: a simulated kill)
     resumed_from: int | None  # the checkpoint step this run started from, if any
+
+    @property
+    def interrupted(self) -> bool:
+        return self.stopped is not None
 
 
 def evaluate(eval_step, state: TrainState, data: ArticulationData, batch_size: int, parallel: Parallel) -> dict:
@@ -88,13 +101,13 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
         train_data: ArticulationData | str | os.PathLike | None = None,
         validation_data: ArticulationData | str | os.PathLike | None = None,
         stop_after_steps: int | None = None, time_budget_s: float | None = None, devices=None,
-        init_variables: dict | None = None,
-        progress: bool = True) -> FitResult:
+        init_variables: dict | None = None, progress_fn: ProgressFn | None = None) -> FitResult:
     """Train (or resume) under `out_dir`. Data default to `config.data`'s directories; `net_config` to the
-    `config.net` preset; `stop_after_steps` stops after that many steps without saving (a simulated kill);
-    `time_budget_s` stops cleanly once that much time has passed, saving a checkpoint first (for time-boxed
+    `config.net` preset; `stop_after_steps` stops after that many steps without saving (a simulated kill, for
+    tests); `time_budget_s` stops cleanly once that much time has passed, saving a checkpoint first (for time-boxed
     machines: the next call resumes from it). `init_variables` ({"params", "batch_stats"}) warm-starts a new run
-    from trained weights with a fresh optimiser and this config's schedule (ignored when resuming)."""
+    from trained weights with a fresh optimiser and this config's schedule (ignored when resuming). `progress_fn`
+    receives the reports of the module docstring."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     net_config = net_config or get_net_config(config.net)
@@ -132,15 +145,13 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
     history = _read_history(out_dir / METRICS, before_epoch=step // per_epoch)
     _write_history(out_dir / METRICS, history)
     step_key = jax.device_put(step_key, parallel.replicated)
-    interrupted, timer_ready, fit_began = False, False, time.perf_counter()
+    stopped, timer_ready, fit_began = None, False, time.perf_counter()
     for epoch in range(step // per_epoch, config.epochs):
         start = step - epoch * per_epoch
         seg_only = epoch < config.seg_only_epochs
         flag = jax.device_put(np.asarray(seg_only), parallel.replicated)
         sums, epoch_steps, began, timed_steps = None, 0, time.perf_counter(), 0
         clock = began
-        bar = tqdm(total=per_epoch, initial=start, desc=f"epoch {epoch + 1}/{config.epochs}", unit="step",
-                   disable=not progress, dynamic_ncols=True)
         for batch in epoch_batches(train_data, config.batch_size, config.seed, epoch, start=start):
             state, metrics = train_step(state, parallel.put_batch(batch), step_key, flag)
             step += 1
@@ -152,20 +163,20 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
                 timed_steps += 1
             if step % config.checkpoint_every == 0 or step == total_steps:
                 save_checkpoint(manager, state, configs)
-            if step % 10 == 0 or step == total_steps:
+            if progress_fn is not None and (step % LOG_EVERY == 0 or step - epoch * per_epoch == per_epoch):
                 rate = timed_steps * config.batch_size / max(time.perf_counter() - clock, 1e-9)
-                bar.set_postfix(loss=f"{float(metrics['loss']):.3f}", samples_per_s=f"{rate:.1f}")
-            bar.update(1)
+                progress_fn(step, {"event": "step", "epoch": epoch + 1, "epochs": config.epochs,
+                                   "epoch_step": step - epoch * per_epoch, "steps_per_epoch": per_epoch,
+                                   "loss": float(metrics["loss"]), "samples_per_s": rate})
             if stop_after_steps is not None and step >= stop_after_steps and step < total_steps:
-                interrupted = True
+                stopped = "steps"
                 break
             if time_budget_s is not None and time.perf_counter() - fit_began > time_budget_s and step < total_steps:
                 if step % config.checkpoint_every:  # (a multiple was saved above)
                     save_checkpoint(manager, state, configs)
-                interrupted = True
+                stopped = "time"
                 break
-        bar.close()
-        if interrupted:
+        if stopped:
             break
         jax.block_until_ready(state)
         now = time.perf_counter()
@@ -180,14 +191,11 @@ def fit(config: TrainConfig, out_dir: str | os.PathLike, *, net_config: NetConfi
         history.append(record)
         with open(out_dir / METRICS, "a") as handle:
             handle.write(json.dumps(record) + "\n")
-        plot_curves(history, out_dir / CURVES, title=f"{config.name}: {net_config.name} network")
-        if progress:
-            print(f"epoch {epoch + 1}: loss {record['train_loss']:.4f} acc {record['train_seg_accuracy']:.3f} | "
-                  f"val loss {validation['loss']:.4f} acc {validation['seg_accuracy']:.3f} "
-                  f"mIoU {validation['mean_iou']:.3f}", flush=True)
+        if progress_fn is not None:
+            progress_fn(step, {"event": "epoch", **record})
     manager.wait_until_finished()
     manager.close()
-    return FitResult(state, net_config, history, interrupted, resumed_from)
+    return FitResult(state, net_config, history, stopped, resumed_from)
 
 
 def _as_data(source) -> ArticulationData:

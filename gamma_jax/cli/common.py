@@ -1,0 +1,55 @@
+"""What every command group shares: preset options whose choices come from the config registry, `--set`
+overrides, object loading and JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from typing import Any
+
+from gamma_jax import configs
+
+
+def add_preset(parser: argparse.ArgumentParser, section: str, default: str | None, flag: str = "--config",
+               what: str = "") -> argparse.Action:
+    """`flag` choosing a preset of `section`; its choices are the registry's (`gamma_jax.configs.names`)."""
+    action = parser.add_argument(flag, default=default, choices=configs.names(section),
+                                 help=f"a preset of the {section!r} configs (gamma_jax.configs): {what or section}"
+                                      + (f"; default {default}" if default else ""))
+    action.config_section = section  # read by `resolve` and by the tests
+    return action
+
+
+def add_overrides(parser: argparse.ArgumentParser, sections: Sequence[str]) -> None:
+    """`--set SECTION.FIELD=VALUE` (repeatable) over the configs of `sections`."""
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                        help=f"override a config field, e.g. {sections[0]}.<field>=<value>; sections: "
+                             f"{', '.join(sections)} (repeat for more)")
+    parser.set_defaults(config_sections=tuple(sections))
+
+
+def overrides(args: argparse.Namespace) -> dict[str, dict[str, str]]:
+    """{section: {dotted field: text}} from the command's `--set` options (checked against its sections)."""
+    return configs.parse_assignments(args.overrides, args.config_sections)
+
+
+def preset(args: argparse.Namespace, section: str, name: str) -> Any:
+    """The preset `name` of `section` with this command's `--set section.*` overrides."""
+    return configs.get(section, name, overrides(args).get(section))
+
+
+def load_object(folder: str, scale: float | None, target_diagonal: float | None):
+    from gamma_jax.objects.partnet import load_partnet
+
+    return load_partnet(folder, scale=scale, target_diagonal=target_diagonal)
+
+
+def add_scale(parser: argparse.ArgumentParser) -> None:
+    scale = parser.add_mutually_exclusive_group()
+    scale.add_argument("--scale", type=float, default=None, help="multiply the native size by this factor")
+    scale.add_argument("--target-diagonal", type=float, default=None, help="rescale to this bbox diagonal")
+
+
+def print_json(value: Any, indent: int | None = 2) -> None:
+    print(json.dumps(value, indent=indent, default=float))
