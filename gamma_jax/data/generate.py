@@ -7,7 +7,6 @@ atomically, so a kill mid-write leaves at most a `.tmp` file, which is discarded
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import sys
@@ -18,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from gamma_jax.configs import to_dict
 from gamma_jax.data.config import DataConfig
 from gamma_jax.data.shards import ShardError, cloud_arrays, read_shard, write_shard
 from gamma_jax.data.splits import ObjectSpec, split_objects, split_record
@@ -105,7 +105,7 @@ def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *
 
 def _write_manifest(config: DataConfig, split: str, out_dir: Path) -> None:
     manifest = {
-        "config": _jsonable(dataclasses.asdict(config)), "split": split, "seed": config.seed,
+        "config": to_dict(config), "split": split, "seed": config.seed,
         "objects": split_record(config)[split], "commit": git_commit(), "device": device_description(),
     }
     path = out_dir / "manifest.json"
@@ -117,11 +117,3 @@ def _write_manifest(config: DataConfig, split: str, out_dir: Path) -> None:
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(manifest, indent=1))
     os.replace(tmp, path)
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    return value
