@@ -27,9 +27,8 @@ from collections import defaultdict
 from typing import Iterable, Mapping
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-
 from gamma_jax import kinematics
+from gamma_jax.assignment import solve_host
 from gamma_jax.infer.estimate import ArticulationEstimate
 from gamma_jax.types import JointType
 
@@ -123,7 +122,7 @@ def evaluate_sample(estimate: ArticulationEstimate, sample: Mapping, *, iou_thre
         raise ValueError(f"estimate covers {estimate.num_points} points, the sample {truth.masks.shape[1]}")
     confidence = np.array([part.confidence for part in estimate.parts], np.float64)
     iou = iou_matrix(estimate.part_masks(), truth.masks)
-    rows, cols = linear_sum_assignment(iou, maximize=True) if iou.size else (np.zeros(0, int), np.zeros(0, int))
+    rows, cols = solve_host(iou, maximize=True)
     pair_iou = iou[rows, cols]
     matched = pair_iou > 0.0
     rows, cols, pair_iou = rows[matched], cols[matched], pair_iou[matched]

@@ -15,8 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from scipy.optimize import linear_sum_assignment
-
+from gamma_jax.assignment import solve_host
 from gamma_jax.eval.metrics import average_metrics, iou_matrix, true_parts
 from gamma_jax.infer.estimate import ArticulationEstimate
 from gamma_jax.plotting import frame_cloud_axes, save_figure, view_frame
@@ -142,10 +141,9 @@ def _prediction_colours(estimate: ArticulationEstimate, truth) -> np.ndarray:
     """(P,) colour index per predicted part: its Hungarian-matched true part's index, else one after them all."""
     colour_of = len(truth.joint_type) + np.arange(len(estimate.parts))
     iou = iou_matrix(estimate.part_masks(), truth.masks)
-    if iou.size:
-        rows, cols = linear_sum_assignment(iou, maximize=True)
-        keep = iou[rows, cols] > 0
-        colour_of[rows[keep]] = cols[keep]
+    rows, cols = solve_host(iou, maximize=True)
+    keep = iou[rows, cols] > 0
+    colour_of[rows[keep]] = cols[keep]
     return colour_of
 
 
