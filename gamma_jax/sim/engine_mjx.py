@@ -1,0 +1,107 @@
+"""The MJX engine of `sim/rollout.py`, written as mujoco_playground writes environments.
+
+`MjxEnv.reset(rng, qpos, qvel) -> State` and `MjxEnv.step(state, action) -> State` are pure (jit/vmap them);
+`State` is a pytree (the mjx.Data, the latest Observation, the PRNG key and the control-step count). One step holds
+the 7-vector action (ctrl target positions) for `control_substeps` mjx.step calls. `MjxRollout` is
+`jit(vmap(scan(step)))` over a batch of trials — the same inputs and `Trajectory` as the native engine.
+float32 (JAX's default), so MJX and native agree to contact-solver tolerance, not bit for bit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import sys
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from gamma_jax.sim.gripper import GripperScene
+from gamma_jax.sim.rollout import Observation, Trajectory, check_inputs, observe
+
+with contextlib.redirect_stdout(sys.stderr):  # mjx prints its optional-backend warnings to stdout
+    from mujoco import mjx
+
+
+@struct.dataclass
+class State:
+    """Simulation state of one trial (vmap adds a batch axis to every leaf)."""
+
+    data: mjx.Data
+    obs: Observation
+    rng: jax.Array
+    steps: jax.Array  # control steps taken
+
+
+class MjxEnv:
+    """The hand scene on MJX: pure reset/step over `State` (playground-style)."""
+
+    def __init__(self, gscene: GripperScene, mjx_model: mjx.Model | None = None):
+        self.gscene = gscene
+        self.mjx_model = mjx.put_model(gscene.model) if mjx_model is None else mjx_model
+        self.substeps = gscene.config.control_substeps
+
+    def reset(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array | None = None, *, forward: bool = True) -> State:
+        """State at qpos (nq,) / qvel (nv,), time 0. `forward` evaluates kinematics and sensors (mjx.forward) so
+        `obs` is the initial observation; without it `obs` is zeros until the first step (the batched rollout skips
+        it: mjx.step runs forward itself, and a second forward graph would double the compile time)."""
+        data = mjx.make_data(self.mjx_model)
+        data = data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype),
+                            qvel=jnp.zeros_like(data.qvel) if qvel is None else jnp.asarray(qvel, data.qvel.dtype))
+        if forward:
+            data = mjx.forward(self.mjx_model, data)
+        return State(data=data, obs=observe(self.gscene, data.sensordata), rng=rng, steps=jnp.zeros((), jnp.int32))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """Hold `action` (7,) for control_substeps physics steps; the observation is the last step's sensors."""
+        data = state.data.replace(ctrl=jnp.asarray(action, state.data.ctrl.dtype))
+        data = jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(self.mjx_model, d), data)
+        rng, _ = jax.random.split(state.rng)
+        return State(data=data, obs=observe(self.gscene, data.sensordata), rng=rng, steps=state.steps + 1)
+
+    def rollout(self, state: State, controls: jax.Array) -> tuple[State, Observation]:
+        """Scan `step` over (T, 7) controls: the final State and (T, ...) observations."""
+        def body(carry, action):
+            nxt = self.step(carry, action)
+            return nxt, nxt.obs
+
+        return jax.lax.scan(body, state, controls)
+
+
+class MjxRollout:
+    """(qpos, qvel, controls) -> Trajectory: jit(vmap) of `MjxEnv.rollout` over the batch axis.
+
+    The mjx.Model goes in as a jit argument, not a closure constant: XLA folds captured constants, which made the
+    CPU compile of the scene markedly slower."""
+
+    def __init__(self, gscene: GripperScene, seed: int = 0):
+        self.gscene = gscene
+        self.env = MjxEnv(gscene)
+        self.key = jax.random.key(seed)
+        self._trials = jax.jit(functools.partial(_trials, gscene))
+
+    def __call__(self, qpos, qvel, controls) -> Trajectory:
+        qpos, qvel, controls = check_inputs(self.gscene, qpos, qvel, controls)
+        keys = jax.random.split(self.key, len(qpos))
+        return self._trials(self.env.mjx_model, keys, jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32),
+                            jnp.asarray(controls, jnp.float32))
+
+    def close(self) -> None:
+        """Nothing to release (symmetry with the native engine)."""
+
+    def __enter__(self) -> MjxRollout:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _trials(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel, controls) -> Trajectory:
+    env = MjxEnv(gscene, mjx_model)
+
+    def one(key, q, v, u):
+        final, obs = env.rollout(env.reset(key, q, v, forward=False), u)
+        return Trajectory.from_observations(obs, final.data.qpos, final.data.qvel)
+
+    return jax.vmap(one)(keys, qpos, qvel, controls)

@@ -1,0 +1,179 @@
+"""Control sequences for the hand: pre-grasp, approach, close, follow a Cartesian path, release.
+
+A grasp is `position` (3,) (the grasp centre, where the TCP goes), `rotation` (3, 3) with columns
+[closing axis, y, approach axis] (the hand frame of `sim/gripper.py`) and `width` (the part's thickness between the
+pads). Every function is pure jnp, jitted with configs and step counts static (vmap over grasps; numpy in, jax
+arrays out), and returns (T, 7) controls
+[x, y, z, a, b, c, opening] at the engine's control rate (`GripperConfig.control_dt`); durations are static, so T is a
+static function of `Timing` and the path length and a batch of grasps shares one compiled rollout.
+
+Phases (the peers' protocol): the hand starts 15 cm back along the approach (`start_qpos`), waits for the object
+to settle, moves in along the approach, closes (opening target -finger_travel: the servo squeezes at its force
+cap), holds, follows the path
+of the grasp point (each waypoint also gives the hand's rotation, so the hand turns with a door), then opens and
+backs off along its final approach axis.
+
+Timing (measured on the generated drawer of tests/test_rollout.py, dt 0.005 s, 4 substeps = 50 Hz control):
+dt 0.005 is the largest step that stays stable with kp 1000 N/m / grip kp 2000 N/m and friction 4 pads (0.01 s
+lets the closed pads jitter through a 12 mm bar); a grasp needs settle 0.1 s + approach 0.4 s + close 0.3 s + hold
+0.1 s = 0.9 s = 45 control steps = 180 physics steps, and a 15 cm pull at 0.2 m/s another 0.75 s (38 control
+steps). See experiments/bench_rollout.py for the throughput these give.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+
+from gamma_jax.sim.gripper import GripperConfig, hand_angles
+
+PRE_GRASP_DISTANCE = 0.15  # m back along the approach (Where2Act, VAT-Mart)
+
+
+@dataclasses.dataclass(frozen=True)
+class Timing:
+    """Phase durations (s) and distances (m) of the primitives."""
+
+    settle: float = 0.1
+    approach: float = 0.4
+    close: float = 0.3
+    hold: float = 0.1
+    release: float = 0.2
+    retreat: float = 0.3
+    retreat_distance: float = 0.08
+    pre_grasp: float = PRE_GRASP_DISTANCE
+    open_margin: float = 0.03  # opening during the approach = width + margin (capped at the hand's stroke)
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"Timing.{field.name} must be a finite number >= 0, got {value!r}")
+
+    def steps(self, seconds: float, config: GripperConfig) -> int:
+        """Control steps covering `seconds` (at least 1)."""
+        return max(1, int(round(seconds / config.control_dt)))
+
+
+def controls(position, angles, opening) -> jnp.ndarray:
+    """(T, 3) TCP positions, (T, 3) hinge angles, (T,) openings -> (T, 7) ctrl."""
+    position, angles, opening = jnp.asarray(position), jnp.asarray(angles), jnp.asarray(opening)
+    return jnp.concatenate([position, angles, opening[..., None]], axis=-1)
+
+
+def pre_grasp_position(position, rotation, distance: float = PRE_GRASP_DISTANCE) -> jnp.ndarray:
+    """The TCP `distance` back along the approach axis (the rotation's third column) from the grasp centre."""
+    return jnp.asarray(position) - distance * jnp.asarray(rotation)[..., :, 2]
+
+
+def approach_opening(width, config: GripperConfig, timing: Timing = Timing()) -> jnp.ndarray:
+    """The opening the hand approaches with: width + margin, within the stroke."""
+    return jnp.clip(jnp.asarray(width) + timing.open_margin, 0.0, config.max_opening)
+
+
+@functools.partial(jax.jit, static_argnames=("config", "timing"))
+def start_qpos(position, rotation, width, config: GripperConfig, timing: Timing = Timing()) -> jnp.ndarray:
+    """(8,) hand qpos at the pre-grasp pose with the approach opening: [x, y, z, a, b, c, left, right]."""
+    start = pre_grasp_position(position, rotation, timing.pre_grasp)
+    half = approach_opening(width, config, timing) / 2
+    return jnp.concatenate([start, hand_angles(rotation), jnp.stack([half, half])])
+
+
+def _ramp(start, end, count: int) -> jnp.ndarray:
+    """(count, ...) linear interpolation from start (exclusive) to end (inclusive)."""
+    t = (jnp.arange(1, count + 1) / count).reshape((count,) + (1,) * jnp.ndim(start))
+    return jnp.asarray(start) + t * (jnp.asarray(end) - jnp.asarray(start))
+
+
+@functools.partial(jax.jit, static_argnames=("config", "timing"))
+def grasp_controls(position, rotation, width, config: GripperConfig, timing: Timing = Timing()) -> jnp.ndarray:
+    """Settle at the pre-grasp pose, approach along the approach axis, close, hold: (T_grasp, 7)."""
+    angles = hand_angles(rotation)
+    start = pre_grasp_position(position, rotation, timing.pre_grasp)
+    wide = approach_opening(width, config, timing)
+    n_settle, n_in = timing.steps(timing.settle, config), timing.steps(timing.approach, config)
+    n_close, n_hold = timing.steps(timing.close, config), timing.steps(timing.hold, config)
+    pos = jnp.concatenate([jnp.broadcast_to(start, (n_settle, 3)), _ramp(start, position, n_in),
+                           jnp.broadcast_to(position, (n_close + n_hold, 3))])
+    closed = -config.finger_travel  # below the stroke: the servo squeezes at its force cap
+    opening = jnp.concatenate([jnp.full((n_settle + n_in,), wide), _ramp(wide, closed, n_close),
+                               jnp.full((n_hold,), closed)])
+    return controls(pos, jnp.broadcast_to(angles, (len(pos), 3)), opening)
+
+
+def grasp_steps(config: GripperConfig, timing: Timing = Timing()) -> int:
+    """Control steps of `grasp_controls` (static)."""
+    return sum(timing.steps(s, config) for s in (timing.settle, timing.approach, timing.close, timing.hold))
+
+
+def unwrap_angles(angles, reference=None) -> jnp.ndarray:
+    """(L, 3) hinge angles made continuous along the path (and starting within pi of `reference`)."""
+    angles = jnp.asarray(angles)
+    if reference is not None:
+        first = jnp.asarray(reference) + _wrap(angles[0] - jnp.asarray(reference))
+        angles = angles.at[0].set(first)
+    return jnp.unwrap(angles, axis=0)
+
+
+@functools.partial(jax.jit, static_argnames=("steps",))
+def path_controls(path, rotations, steps: int, *, opening: float, reference_angles=None) -> jnp.ndarray:
+    """Follow (L, 3) grasp-point waypoints with (L, 3, 3) hand rotations in `steps` control steps: (steps, 7).
+
+    The waypoints are spread evenly in time (equal time a segment: give evenly spaced waypoints for a constant
+    speed); positions and unwrapped hinge angles are interpolated linearly between them. `reference_angles`
+    (the angles the hand holds before the path) keeps the first target within pi of them.
+    """
+    path, rotations = jnp.asarray(path), jnp.asarray(rotations)
+    if path.ndim != 2 or path.shape[1] != 3 or rotations.shape != (path.shape[0], 3, 3):
+        raise ValueError(f"path must be (L, 3) with rotations (L, 3, 3), got {path.shape} and {rotations.shape}")
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    angles = unwrap_angles(hand_angles(rotations), reference_angles)
+    knots = jnp.linspace(0.0, 1.0, path.shape[0])
+    t = jnp.arange(1, steps + 1) / steps
+    values = jnp.concatenate([path, angles], axis=1)
+    sampled = jnp.stack([jnp.interp(t, knots, values[:, k]) for k in range(6)], axis=1)
+    return controls(sampled[:, :3], sampled[:, 3:], jnp.full((steps,), opening))
+
+
+@functools.partial(jax.jit, static_argnames=("config", "timing"))
+def release_controls(position, rotation, config: GripperConfig, timing: Timing = Timing(),
+                     reference_angles=None) -> jnp.ndarray:
+    """Open the fingers at the final pose, then back off along the approach: (T_release, 7)."""
+    angles = hand_angles(rotation)
+    if reference_angles is not None:
+        angles = jnp.asarray(reference_angles) + _wrap(angles - jnp.asarray(reference_angles))
+    n_open, n_back = timing.steps(timing.release, config), timing.steps(timing.retreat, config)
+    back = pre_grasp_position(position, rotation, timing.retreat_distance)
+    pos = jnp.concatenate([jnp.broadcast_to(position, (n_open, 3)), _ramp(position, back, n_back)])
+    opening = jnp.concatenate([_ramp(-config.finger_travel, config.max_opening, n_open),
+                               jnp.full((n_back,), config.max_opening)])
+    return controls(pos, jnp.broadcast_to(angles, (len(pos), 3)), opening)
+
+
+@functools.partial(jax.jit, static_argnames=("config", "path_steps", "timing", "release"))
+def grasp_follow_release(position, rotation, width, path, rotations, config: GripperConfig, path_steps: int,
+                         timing: Timing = Timing(), *, release: bool = True) -> jnp.ndarray:
+    """The whole trial: grasp, follow (L, 3) `path` / (L, 3, 3) `rotations` (starting at the grasp), release."""
+    grasp = grasp_controls(position, rotation, width, config, timing)
+    follow = path_controls(path, rotations, path_steps, opening=-config.finger_travel,
+                           reference_angles=grasp[-1, 3:6])
+    if not release:
+        return jnp.concatenate([grasp, follow])
+    end = release_controls(jnp.asarray(path)[-1], jnp.asarray(rotations)[-1], config, timing,
+                           reference_angles=follow[-1, 3:6])
+    return jnp.concatenate([grasp, follow, end])
+
+
+def linear_path(start, direction, distance: float, count: int) -> jnp.ndarray:
+    """(count, 3) evenly spaced points from `start` along unit `direction` over `distance` (a drawer pull)."""
+    direction = jnp.asarray(direction) / jnp.linalg.norm(jnp.asarray(direction))
+    return jnp.asarray(start) + jnp.linspace(0.0, distance, count)[:, None] * direction
+
+
+def _wrap(angle):
+    return (angle + jnp.pi) % (2 * jnp.pi) - jnp.pi

@@ -1,0 +1,215 @@
+"""Grasp-and-pull trials on a generated drawer (and a door) in both engines; slips; input checks.
+
+The objects are built with the procedural builder (boxes only) so the scenes are tiny: 10 object boxes, 3 hand boxes.
+The grasp pose is derived from the handle's geometry as a proposal would be: the part geom furthest along the
+opening direction is the bar; approach = into the front, closing axis = the bar's thinnest axis across it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gamma_jax.objects.mjcf import convert
+from gamma_jax.objects.procedural.builder import assemble, box_piece, prismatic_part, revolute_part
+from gamma_jax.sim import primitives
+from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
+from gamma_jax.sim.rollout import Trajectory, initial_state, make_rollout
+
+W, H, D = 0.4, 0.25, 0.35
+PULL = 0.12  # m
+SPEED = 0.2  # m/s
+SHORT = primitives.Timing(settle=0.02, approach=0.2, close=0.2, hold=0.06)
+
+
+def carcass(height):
+    return [box_piece((0, -W / 2, 0), (D, -W / 2 + 0.015, height), "side_l"),
+            box_piece((0, W / 2 - 0.015, 0), (D, W / 2, height), "side_r"),
+            box_piece((0, -W / 2, 0), (D, W / 2, 0.015), "bottom"),
+            box_piece((0, -W / 2, height - 0.015), (D, W / 2, height), "top"),
+            box_piece((D - 0.01, -W / 2, 0), (D, W / 2, height), "back")]
+
+
+def drawer_object():
+    """A drawer with a 14 cm horizontal bar handle (12 mm square) on two posts, sliding out along -X."""
+    z = H / 2
+    pieces = [box_piece((-0.018, -W / 2 + 0.017, 0.017), (0.0, W / 2 - 0.017, H - 0.017), "front"),
+              box_piece((0.0, -W / 2 + 0.03, 0.03), (D - 0.03, W / 2 - 0.03, 0.04), "tray"),
+              box_piece((-0.05, -0.07, z - 0.006), (-0.038, 0.07, z + 0.006), "bar"),
+              box_piece((-0.038, -0.065, z - 0.005), (-0.018, -0.055, z + 0.005), "post_l"),
+              box_piece((-0.038, 0.055, z - 0.005), (-0.018, 0.065, z + 0.005), "post_r")]
+    part = prismatic_part("drawer", "drawer", pieces, origin=(-0.018, 0, z), direction=(-1, 0, 0), upper=0.3,
+                          damping=5.0, friction=0.2)
+    return assemble("test_drawer", "cabinet", carcass(H), [part])
+
+
+def door_object():
+    """A 40 x 50 cm door hinged on its left edge with a vertical 14 cm bar handle near the right edge."""
+    h = 0.5
+    pieces = [box_piece((-0.018, -W / 2, 0.0), (0.0, W / 2, h), "panel"),
+              box_piece((-0.05, W / 2 - 0.05, h / 2 - 0.07), (-0.038, W / 2 - 0.038, h / 2 + 0.07), "bar"),
+              box_piece((-0.038, W / 2 - 0.049, h / 2 - 0.065), (-0.018, W / 2 - 0.039, h / 2 - 0.055), "post_b"),
+              box_piece((-0.038, W / 2 - 0.049, h / 2 + 0.055), (-0.018, W / 2 - 0.039, h / 2 + 0.065), "post_t")]
+    part = revolute_part("door", "door", pieces, hinge_point=(-0.018, -W / 2, h / 2), hinge_direction=(0, 0, 1),
+                         outward=(-1, 0, 0), upper=math.pi / 2, damping=0.5, friction=0.05)
+    return assemble("test_door", "cabinet", carcass(h), [part])
+
+
+@pytest.fixture(scope="module")
+def drawer(tmp_path_factory):
+    result = convert(drawer_object(), tmp_path_factory.mktemp("drawer_mjcf"))
+    return build_gripper_scene(result.xml_path, GripperConfig.cpu())
+
+
+@pytest.fixture(scope="module")
+def native(drawer):
+    with make_rollout(drawer, "native", nthread=2) as engine:
+        yield engine
+
+
+def handle_grasp(gscene, part: int = 0):
+    """(centre, rotation [closing, y, approach], width, joint axis, joint anchor) of the part's outermost geom."""
+    model, data = gscene.model, mujoco.MjData(gscene.model)
+    mujoco.mj_forward(model, data)
+    joint = gscene.scene.part_joints[part]
+    axis, anchor = data.xaxis[joint].copy(), data.xanchor[joint].copy()
+    geoms = np.nonzero(gscene.scene.geom_part == part + 1)[0]
+    outward = np.array([-1.0, 0.0, 0.0])  # the front faces -X
+    bar = geoms[np.argmax(data.geom_xpos[geoms] @ outward)]
+    centre, frame, half = data.geom_xpos[bar].copy(), data.geom_xmat[bar].reshape(3, 3), model.geom_size[bar]
+    approach = -outward
+    across = [k for k in range(3) if abs(frame[:, k] @ approach) < 0.5]
+    k = min(across, key=lambda i: half[i])
+    closing = frame[:, k] * np.sign(frame[:, k].sum() or 1.0)
+    rotation = np.stack([closing, np.cross(approach, closing), approach], axis=1)
+    return centre, rotation, 2 * half[k], axis, anchor
+
+
+def pull_trial(gscene, distance=PULL, *, close=True, lift=0.0, timing=primitives.Timing()):
+    """(qpos, qvel, controls, n_grasp) of grasping the drawer handle (raised by `lift`) and pulling along the
+    true slide axis by `distance`; `close=False` keeps the fingers at the approach opening throughout."""
+    config = gscene.config
+    centre, rotation, width, axis, _ = handle_grasp(gscene)
+    centre = centre + np.array([0, 0, lift])
+    count = 8
+    path = np.asarray(primitives.linear_path(centre, axis, distance, count))
+    steps = timing.steps(distance / SPEED, config)
+    ctrl = np.array(primitives.grasp_follow_release(centre, rotation, width, path, np.broadcast_to(rotation, (count, 3, 3)),
+                                                    config, steps, timing, release=False))
+    if not close:
+        ctrl[:, 6] = primitives.approach_opening(width, config, timing)
+    hand = np.asarray(primitives.start_qpos(centre, rotation, width, config, timing))
+    qpos, qvel = initial_state(gscene, hand[None], part_values=[0.0])
+    return qpos, qvel, ctrl, primitives.grasp_steps(config, timing)
+
+
+def test_native_grasp_and_pull_opens_the_drawer(drawer, native):
+    qpos, qvel, ctrl, n_grasp = pull_trial(drawer)
+    traj = native(qpos, qvel, ctrl)
+    assert isinstance(traj, Trajectory)
+    assert traj.part_values.shape == (1, len(ctrl), 1) and traj.grasp_pos.shape == (1, len(ctrl), 3)
+    opening = traj.opening[0]
+    assert opening[n_grasp - 1] > 1e-3 and opening[-1] > 1e-3  # closed on the 12 mm bar, not on nothing
+    assert abs(traj.part_values[0, n_grasp - 1, 0]) < 2e-3  # the approach did not push the drawer
+    assert traj.part_values[0, -1, 0] >= 0.6 * PULL
+    moved = traj.grasp_pos[0, -1] - traj.grasp_pos[0, n_grasp - 1]
+    assert moved @ np.array([-1.0, 0, 0]) >= 0.6 * PULL  # the grasp point travelled with the drawer
+    np.testing.assert_allclose(np.linalg.norm(traj.grasp_quat[0], axis=-1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(traj.qpos[0, drawer.scene.model.jnt_qposadr[drawer.scene.part_joints[0]]],
+                               traj.part_values[0, -1, 0], atol=2e-3)
+
+
+def test_pulling_with_open_fingers_does_not_move_the_drawer(drawer, native):
+    qpos, qvel, ctrl, _ = pull_trial(drawer, close=False)
+    traj = native(qpos, qvel, ctrl)
+    assert traj.part_values[0, -1, 0] < 0.01
+    assert traj.opening[0, -1] > 0.03  # still open: the fingers slid off the bar
+
+
+def test_closing_on_nothing_does_not_move_the_drawer(drawer, native):
+    qpos, qvel, ctrl, n_grasp = pull_trial(drawer, lift=0.06)  # 6 cm above the bar, in the air in front
+    traj = native(qpos, qvel, ctrl)
+    assert traj.opening[0, n_grasp - 1] < 1e-3 and traj.opening[0, -1] < 1e-3
+    assert traj.part_values[0, -1, 0] < 0.01
+
+
+def test_native_batch_runs_trials_independently(drawer, native):
+    qpos, qvel, grip, _ = pull_trial(drawer)
+    _, _, loose, _ = pull_trial(drawer, close=False)
+    traj = native(np.repeat(qpos, 3, 0), np.repeat(qvel, 3, 0), np.stack([grip, loose, grip]))
+    single = native(qpos, qvel, grip)
+    np.testing.assert_allclose(traj.part_values[0], single.part_values[0], atol=1e-9)
+    np.testing.assert_allclose(traj.part_values[2], single.part_values[0], atol=1e-9)
+    assert traj.part_values[1, -1, 0] < 0.01 < traj.part_values[0, -1, 0]
+
+
+def test_continuing_from_the_final_state(drawer, native):
+    """Two segments chained through Trajectory.qpos/qvel match one run (receding-horizon use), to warm-start
+    tolerance (the solver's warm start is not carried over)."""
+    qpos, qvel, ctrl, n_grasp = pull_trial(drawer)
+    whole = native(qpos, qvel, ctrl)
+    first = native(qpos, qvel, ctrl[:n_grasp + 10])
+    second = native(first.qpos, first.qvel, ctrl[n_grasp + 10:])
+    assert abs(second.part_values[0, -1, 0] - whole.part_values[0, -1, 0]) < 2e-3
+
+
+def test_physics_state_layout(drawer, native):
+    rng = np.random.default_rng(0)
+    qpos, qvel = rng.normal(size=(2, drawer.model.nq)), rng.normal(size=(2, drawer.model.nv))
+    states = native.initial_physics_state(qpos, qvel)
+    data = mujoco.MjData(drawer.model)
+    mujoco.mj_setState(drawer.model, data, states[1], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    np.testing.assert_array_equal(data.qpos, qpos[1])
+    np.testing.assert_array_equal(data.qvel, qvel[1])
+
+
+def test_bad_inputs(drawer, native):
+    qpos, qvel, ctrl, _ = pull_trial(drawer)
+    with pytest.raises(ValueError, match="qpos"):
+        native(qpos[:, :-1], qvel, ctrl)
+    with pytest.raises(ValueError, match="controls"):
+        native(qpos, qvel, ctrl[:, :6])
+    with pytest.raises(ValueError, match="controls"):
+        native(qpos, qvel, np.full_like(ctrl, np.nan))
+    with pytest.raises(ValueError, match="part_values"):
+        initial_state(drawer, qpos[:, drawer.hand_qpos], part_values=[0.5])
+    with pytest.raises(ValueError, match="engine"):
+        make_rollout(drawer, "physx")
+
+
+def test_native_door_pull_turns_the_hand_with_the_door(tmp_path):
+    """Pull a door open by 1 rad along its true arc, the hand turning with it: the door follows and the pads hold."""
+    gscene = build_gripper_scene(convert(door_object(), tmp_path).xml_path, GripperConfig.cpu())
+    config = gscene.config
+    centre, rotation, width, axis, anchor = handle_grasp(gscene)
+    angle, count = 1.0, 16
+    turns = Rotation.from_rotvec(np.linspace(0, angle, count)[:, None] * axis).as_matrix()
+    path = np.einsum("lij,j->li", turns, centre - anchor) + anchor
+    steps = primitives.Timing().steps(angle * np.linalg.norm(centre - anchor) / SPEED, config)
+    ctrl = primitives.grasp_follow_release(centre, rotation, width, path, turns @ rotation, config, steps,
+                                           release=False)
+    hand = np.asarray(primitives.start_qpos(centre, rotation, width, config))
+    with make_rollout(gscene, "native", nthread=1) as engine:
+        traj = engine(*initial_state(gscene, hand[None], part_values=[0.0]), ctrl)
+    assert traj.part_values[0, -1, 0] >= 0.6 * angle
+    assert traj.opening[0, -1] > 1e-3
+    final = Rotation.from_quat(traj.grasp_quat[0, -1], scalar_first=True).as_matrix()
+    turned = np.degrees(np.arccos(np.clip((np.trace(final.T @ turns[-1] @ rotation) - 1) / 2, -1, 1)))
+    assert turned < 10.0  # the hand's orientation followed the door
+
+
+@pytest.mark.slow
+def test_mjx_agrees_with_native_on_a_pull(drawer, native):
+    """The same inputs on MJX (float32, the gpu preset's solver settings are not used here: the same model) give the
+    same final drawer opening within 5 mm (measured: 0.2 mm)."""
+    qpos, qvel, ctrl, n_grasp = pull_trial(drawer, 0.08, timing=SHORT)
+    reference = native(qpos, qvel, ctrl)
+    traj = make_rollout(drawer, "mjx")(qpos, qvel, ctrl)
+    assert traj.part_values.shape == reference.part_values.shape
+    assert reference.part_values[0, -1, 0] >= 0.6 * 0.08 and np.asarray(traj.opening)[0, -1] > 1e-3
+    assert abs(float(traj.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
+    np.testing.assert_allclose(np.asarray(traj.grasp_pos), reference.grasp_pos, atol=5e-3)
