@@ -1,0 +1,200 @@
+"""Receding-horizon execution: plan along psi, run the first H of L steps with the compliant hand, refit, replan.
+
+One call runs a batch of trials of one object (one compiled model) on either rollout engine (`sim/rollout.py`):
+1. contact: pull trials close the hand on the grasp (`primitives.grasp_controls`); push trials approach with the
+   hand closed until the fingertips touch the contact point (`push_contact_controls`);
+2. up to `segments` times: plan L steps from where the grasp point is now toward the goal under the current psi
+   (`planner.replan`), execute the first H (`primitives.path_controls`, at `speed`), record where the grasp point
+   really went, and, when adaptive, refit psi to every point recorded since the start (`refit.refit_batch`); a
+   trial whose progress under psi has reached its goal holds still;
+3. `no-adaptation` runs the first estimate's whole plan open loop over the same segments (no refit, no replan).
+The "grasp point" of a push is the contact point: the TCP is held `tip_offset - push_depth` behind it along the
+approach axis, and the recorded point is the TCP carried forward by that offset (it turns with the hand).
+Everything is in the world frame; lengths in the object's units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gamma_jax.manip import planner
+from gamma_jax.manip.refit import RefitConfig, refit_batch
+from gamma_jax.manip.types import JointEstimate
+from gamma_jax.sim import primitives
+from gamma_jax.sim.gripper import GripperScene
+from gamma_jax.sim.rollout import initial_state
+
+
+@dataclasses.dataclass(frozen=True)
+class ExecuteConfig:
+    """Receding-horizon settings (VAT-Mart allows 5 waypoints; the issue's budget is 5 segments)."""
+
+    segments: int = 5
+    plan_steps: int = 24  # L
+    horizon: int = 8  # H (< L)
+    speed: float = 0.12  # grasp-point speed along the plan (units/s)
+    min_segment_s: float = 0.3
+    push_depth: float = 0.01  # fingertips aim this far past the contact point (keeps the push in contact)
+    done_tolerance: float = 0.02  # of |goal|: progress under psi this close to the goal ends the trial
+    refit: RefitConfig = RefitConfig(num_plan_points=96)
+
+    def __post_init__(self):
+        if not 1 <= self.horizon <= self.plan_steps:
+            raise ValueError(f"ExecuteConfig.horizon must lie in [1, plan_steps={self.plan_steps}], "
+                             f"got {self.horizon}")
+        if self.segments < 1 or self.speed <= 0:
+            raise ValueError("ExecuteConfig.segments must be >= 1 and speed > 0")
+        if self.refit.num_plan_points < self.segments * self.horizon:
+            raise ValueError(f"ExecuteConfig.refit.num_plan_points must be >= segments x horizon "
+                             f"({self.segments * self.horizon}) for the one-to-one assignment")
+
+    @classmethod
+    def cpu(cls) -> "ExecuteConfig":
+        return cls()
+
+    @classmethod
+    def gpu(cls) -> "ExecuteConfig":
+        return cls()
+
+
+@dataclasses.dataclass(frozen=True)
+class Execution:
+    """What a batch of trials did (numpy; B trials)."""
+
+    final_values: np.ndarray  # (B,) the target part's joint value at the end
+    part_values: np.ndarray  # (B, T) the target part's joint value after every control step
+    actual_points: np.ndarray  # (B, S*H, 3) the grasp point recorded at the end of every executed waypoint
+    planned_points: np.ndarray  # (B, S, L, 3) each segment's plan
+    joints: list  # S + 1 JointEstimate batches: the estimate before each segment and after the last refit
+    opening_after_contact: np.ndarray  # (B,)
+    control_steps: int  # simulated control steps of the whole batch
+    physics_steps: int
+
+
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z) -> (..., 3, 3) rotation matrices."""
+    w, x, y, z = np.moveaxis(np.asarray(quat, np.float64), -1, 0)
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def tip_offset(gscene: GripperScene) -> float:
+    """How far the closed fingertips reach past the TCP along the approach."""
+    return gscene.config.finger_length - gscene.config.tcp_depth
+
+
+def push_contact_controls(contact, rotation, gscene: GripperScene, depth: float,
+                          timing: primitives.Timing = primitives.Timing()) -> jnp.ndarray:
+    """Closed hand from the pre-contact pose to fingertips `depth` past `contact`: (T_grasp, 7), T as a grasp."""
+    target = push_tcp(contact, rotation, gscene, depth)
+    ctrl = primitives.grasp_controls(target, rotation, 0.0, gscene.config, timing)
+    return ctrl.at[:, 6].set(0.0)
+
+
+def push_tcp(contact, rotation, gscene: GripperScene, depth: float):
+    """TCP position that puts the closed fingertips `depth` past `contact` along the approach."""
+    return jnp.asarray(contact) + (depth - tip_offset(gscene)) * jnp.asarray(rotation)[..., :, 2]
+
+
+def _sample_indices(steps: int, horizon: int) -> np.ndarray:
+    """Control-step index at the end of each of `horizon` equal time slots."""
+    return np.maximum(np.round(np.arange(1, horizon + 1) * steps / horizon).astype(int) - 1, 0)
+
+
+def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, joints: JointEstimate,
+            positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
+            goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
+            timing: primitives.Timing = primitives.Timing()) -> Execution:
+    """Run B trials of movable part `part` from `object_qpos` (B, nq).
+
+    `joints`: the batch's initial psi (world frame); `positions`/`rotations`/`widths`: the chosen grasp (grasp
+    centre, or contact point for push) per trial; `push` (B,) bool; `goals` (B,) the goal displacement under psi
+    (positive opens). Returns the Execution record.
+    """
+    positions, rotations = np.asarray(positions, np.float64), np.asarray(rotations, np.float64)
+    push = np.asarray(push, bool)
+    batch = len(positions)
+    depth = config.push_depth
+    contact = jax.vmap(lambda p, r, w, is_push: jnp.where(
+        is_push, push_contact_controls(p, r, gscene, depth, timing),
+        primitives.grasp_controls(p, r, w, gscene.config, timing)))(positions, rotations, np.asarray(widths), push)
+    tcp = np.where(push[:, None], np.asarray(push_tcp(positions, rotations, gscene, depth)), positions)
+    start = jax.vmap(lambda p, r, w: primitives.start_qpos(p, r, w, gscene.config, timing))(tcp, rotations,
+                                                                                         np.asarray(widths))
+    start = np.asarray(start)
+    start[push, 6:] = 0.0  # push: fingers closed from the start
+    qpos, qvel = initial_state(gscene, start, object_qpos=object_qpos)
+    traj = engine(qpos, qvel, np.asarray(contact))
+    qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
+    values = [np.asarray(traj.part_values)[:, :, part]]
+    opening_after_contact = np.asarray(traj.opening)[:, -1]
+    control_steps = contact.shape[1]
+    offset = np.where(push, tip_offset(gscene) - depth, 0.0)  # TCP -> grasp point along the approach
+
+    def grasp_point(tcp_pos, quat):
+        approach = quat_to_matrix(quat)[..., :, 2]
+        return tcp_pos + offset.reshape((-1,) + (1,) * (tcp_pos.ndim - 1)) * approach
+
+    current_rot = quat_to_matrix(np.asarray(traj.grasp_quat)[:, -1])
+    current = grasp_point(np.asarray(traj.grasp_pos)[:, -1], np.asarray(traj.grasp_quat)[:, -1])
+    trial_start = current.copy()
+    goals = np.asarray(goals, np.float32)
+    psi = joints
+    history, planned, actual = [psi], [], []
+    total = config.segments * config.horizon
+    if not adaptive:  # one plan over the whole budget from the first estimate, executed in segments
+        whole = jax.vmap(lambda j, p, r, g: planner.plan_motion(j, p, r, 0.0, g, total))(
+            psi, trial_start, current_rot, goals)
+    done = np.zeros(batch, bool)
+    for segment in range(config.segments):
+        if adaptive:
+            plan = jax.vmap(lambda j, s, p, r, g: planner.replan(j, s, p, r, g, config.plan_steps))(
+                psi, trial_start, current, current_rot, goals)
+            head = planner.plan_head(plan, config.horizon)
+            planned.append(np.asarray(plan.points))
+        else:
+            sl = slice(segment * config.horizon, (segment + 1) * config.horizon)
+            head = whole.replace(points=whole.points[:, sl], rotations=whole.rotations[:, sl],
+                                 displacements=whole.displacements[:, sl])
+            planned.append(np.asarray(whole.points))
+        points = np.asarray(head.points)
+        # hold still once done: every waypoint at the current point
+        points = np.where(done[:, None, None], current[:, None, :], points)
+        hand_rot = np.where(done[:, None, None, None], current_rot[:, None], np.asarray(head.rotations))
+        tcp_path = points - offset[:, None, None] * hand_rot[..., :, 2]
+        length = np.max(np.linalg.norm(np.diff(np.concatenate([current[:, None], points], 1), axis=1), axis=-1)
+                        .sum(axis=1))
+        steps = timing.steps(max(length / config.speed, config.min_segment_s), gscene.config)
+        ref_angles = np.asarray(qpos)[:, gscene.hand_qpos[3:6]]  # the hinge angles the hand holds now
+        ctrl = jax.vmap(lambda p, r, a: primitives.path_controls(p, r, steps, opening=0.0, reference_angles=a))(
+            tcp_path, hand_rot, ref_angles)
+        traj = engine(qpos, qvel, np.asarray(ctrl))
+        qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
+        control_steps += steps
+        values.append(np.asarray(traj.part_values)[:, :, part])
+        index = _sample_indices(steps, config.horizon)
+        seg_points = grasp_point(np.asarray(traj.grasp_pos)[:, index], np.asarray(traj.grasp_quat)[:, index])
+        actual.append(seg_points)
+        current = seg_points[:, -1]
+        current_rot = quat_to_matrix(np.asarray(traj.grasp_quat)[:, -1])
+        if adaptive:
+            buffer = np.concatenate(actual, axis=1)
+            pad = total - buffer.shape[1]
+            valid = np.concatenate([np.ones(buffer.shape[:2], bool), np.zeros((batch, pad), bool)], axis=1)
+            buffer = np.concatenate([buffer, np.repeat(buffer[:, -1:], pad, axis=1)], axis=1)
+            result = refit_batch(psi, jnp.asarray(trial_start, jnp.float32), jnp.asarray(buffer, jnp.float32),
+                                 jnp.asarray(valid), config=config.refit)
+            psi = result.joint
+            progress = np.asarray(jax.vmap(planner.joint_progress)(psi, trial_start, current))
+            done |= np.abs(goals - progress) <= config.done_tolerance * np.abs(goals)
+        history.append(psi)
+    part_values = np.concatenate(values, axis=1)
+    return Execution(final_values=part_values[:, -1], part_values=part_values,
+                     actual_points=np.concatenate(actual, axis=1), planned_points=np.stack(planned, axis=1),
+                     joints=history, opening_after_contact=opening_after_contact, control_steps=control_steps,
+                     physics_steps=control_steps * gscene.config.control_substeps)
