@@ -70,9 +70,7 @@ def time_mode(checkpoint, fps: str, clouds, repeats: int, infer_config: InferCon
             out = predictor(cloud, up=up)
             network.append(time.perf_counter() - start)
             start = time.perf_counter()
-            estimate_articulation(np.asarray(cloud, np.float32), out["seg_logits"], out["offset"],
-                                  out["projection"], out["direction"], config=infer_config,
-                                  point_features=out["point_features"])
+            estimate_articulation(np.asarray(cloud, np.float32), out, config=infer_config)
             clustering.append(time.perf_counter() - start)
         parts.append(len(estimate.parts))
     return {"fps": fps, "compile_and_first_call_s": compile_s, "cloud_to_model": percentiles(total),

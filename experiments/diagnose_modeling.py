@@ -20,13 +20,15 @@ import json
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from gamma_jax.data.config import get_config
 from gamma_jax.data.online import render_pool
-from gamma_jax.eval.modeling import _cloud_key, evaluate_modeling, oracle_outputs, samples_from_arrays
+from gamma_jax.eval.modeling import cloud_key, evaluate_modeling, oracle_outputs, samples_from_arrays
 from gamma_jax.infer.cluster import InferConfig
 from gamma_jax.infer.predict import load_predictor
+from gamma_jax.model.network import NetOutput
 from gamma_jax.provenance import device_description, git_commit
 
 KEYS = ("ap75", "type_acc", "axis_err_deg", "origin_err_norm")
@@ -37,11 +39,11 @@ def mixed_predict_fn(table: dict, segmentation: str, vectors: str):
     def predict(points_batch, up=None):
         rows = []
         for points in points_batch:
-            net, true = table[_cloud_key(points)]
-            logits = net["seg_logits"] if segmentation == "net" else true[0]
-            vec = (net["offset"], net["projection"], net["direction"]) if vectors == "net" else true[1:4]
-            rows.append((logits, *vec))
-        return tuple(np.stack(column) for column in zip(*rows))
+            net, true = table[cloud_key(points)]
+            logits = (net if segmentation == "net" else true).seg_logits
+            vec = net if vectors == "net" else true
+            rows.append(NetOutput(logits, vec.offset, vec.projection, vec.direction))
+        return jax.tree.map(lambda *clouds: np.stack(clouds), *rows)
     return predict
 
 
@@ -65,7 +67,7 @@ def main() -> None:
     render = dataclasses.replace(data.render, backend=args.backend, num_points=predictor.net_config.num_points)
     data = dataclasses.replace(data, states=1, views=args.views, render=render)
     samples = list(samples_from_arrays(render_pool(data, "validation", limit=args.limit)))
-    table = {_cloud_key(s["points"]): (predictor(s["points"], up=np.asarray(s["camera_rotation"])[2]),
+    table = {cloud_key(s["points"]): (predictor(s["points"], up=np.asarray(s["camera_rotation"])[2]),
                                        oracle_outputs(s)) for s in samples}
     rows = [row("network (default clustering)", evaluate_modeling(samples, mixed_predict_fn(table, "net", "net"))),
             row("true segmentation + network vectors", evaluate_modeling(samples, mixed_predict_fn(table, "true", "net"))),

@@ -24,6 +24,7 @@ from gamma_jax.objects.procedural import generate_folders
 from gamma_jax.sim.camera import Intrinsics
 from gamma_jax.training.checkpoint import load_checkpoint, save_inference_checkpoint
 from gamma_jax.training.config import ConfigMismatchError
+from gamma_jax.model.network import NetOutput
 
 RENDER = dataclasses.replace(cpu_config().render, intrinsics=Intrinsics(96, 96))  # 2048 points, native
 
@@ -82,12 +83,14 @@ def test_sensor_switch(samples):
 def test_predictor_from_checkpoint(samples, checkpoint):
     predictor = load_predictor(checkpoint)
     outputs = predictor(np.stack([samples[0]["points"], samples[1]["points"]]))
-    assert outputs["seg_logits"].shape == (2, 2048, 3) and outputs["offset"].shape == (2, 2048, 3)
+    assert isinstance(outputs, NetOutput) and isinstance(outputs.offset, np.ndarray)
+    assert outputs.seg_logits.shape == (2, 2048, 3) and outputs.offset.shape == (2, 2048, 3)
+    assert outputs.global_feature.shape[0] == 2 and outputs.point_features.shape[:2] == (2, 2048)
     single = predictor(samples[0]["points"])
-    np.testing.assert_allclose(single["offset"], outputs["offset"][0], atol=1e-5)
+    np.testing.assert_allclose(single.offset, outputs.offset[0], atol=1e-5)
     # lengths come back in metres: scaling the cloud scales the predicted offsets (the network sees the same input)
     scaled = predictor(samples[0]["points"] * 2.0)
-    np.testing.assert_allclose(scaled["offset"], 2.0 * single["offset"], rtol=1e-3, atol=1e-5)
+    np.testing.assert_allclose(scaled.offset, 2.0 * single.offset, rtol=1e-3, atol=1e-5)
     assert isinstance(predict(samples[0]["points"], predictor), ArticulationEstimate)
     bad = samples[0]["points"].copy()
     bad[5, 1] = np.nan
@@ -100,7 +103,7 @@ def test_predictor_from_checkpoint(samples, checkpoint):
     # the sampling mode is a runtime choice: the same weights load under another fps mode and still agree
     fused = load_predictor(checkpoint, fps="fused")  # one Triton kernel on a GPU; the exact loop elsewhere
     assert fused.net_config.fps == "fused"
-    np.testing.assert_allclose(fused(samples[0]["points"])["offset"], single["offset"], atol=1e-5)
+    np.testing.assert_allclose(fused(samples[0]["points"]).offset, single.offset, atol=1e-5)
     net_config, _ = load_checkpoint(checkpoint, expected=dataclasses.replace(get_net_config("cpu"), fps="strided"))
     assert net_config.fps == "strided"
     with pytest.raises(ConfigMismatchError, match="head_width"):

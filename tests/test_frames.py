@@ -97,8 +97,8 @@ def test_level_frame_predictor_returns_camera_frame_outputs():
     level = level_rotation(up).astype(np.float32)
     normalised, _, scale = normalize_cloud(jax.numpy.asarray((cloud @ level.T)[None]))
     manual = forward(net, variables, normalised, train=False)
-    np.testing.assert_allclose(out["direction"], np.asarray(manual.direction[0]) @ level, atol=1e-4)
-    np.testing.assert_allclose(out["offset"], np.asarray(denormalize_lengths(manual.offset, scale)[0]) @ level,
+    np.testing.assert_allclose(out.direction, np.asarray(manual.direction[0]) @ level, atol=1e-4)
+    np.testing.assert_allclose(out.offset, np.asarray(denormalize_lengths(manual.offset, scale)[0]) @ level,
                                atol=1e-4)
     with pytest.raises(ValueError, match="pass `up`"):
         predictor(cloud)

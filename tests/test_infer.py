@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import jax
 import numpy as np
 import pytest
 
@@ -12,7 +13,8 @@ from gamma_jax import kinematics
 from gamma_jax.infer import (ArticulationEstimate, InferConfig, PartEstimate, authors_config, estimate_articulation,
                              estimate_batch, robust_config)
 from gamma_jax.infer.cluster import median_axis, principal_axis
-from gamma_jax.types import JointType
+from gamma_jax.model.network import NetOutput
+from gamma_jax.types import NUM_CLASSES, JointType
 
 
 def _panel(rng, count, x, y, z):
@@ -74,14 +76,14 @@ def synthetic_scene(num_points: int = 2048, seed: int = 0, door_angle_deg: float
 
 def noisy_outputs(sample: dict, seed: int = 1, length_noise: float = 0.005, direction_noise: float = 0.05,
                   logit: float = 4.0):
-    """Oracle outputs from the labels, plus Gaussian noise: (seg_logits, offset, projection, direction)."""
+    """Oracle outputs from the labels, plus Gaussian noise, as the network's NetOutput (no features)."""
     rng = np.random.default_rng(seed)
     n = len(sample["points"])
-    logits = logit * np.eye(3)[sample["cls"].astype(int)] + rng.normal(0.0, 0.3, (n, 3))
+    logits = logit * np.eye(NUM_CLASSES)[sample["cls"].astype(int)] + rng.normal(0.0, 0.3, (n, NUM_CLASSES))
     moving = (sample["cls"] != 0)[:, None]
     noise = lambda scale: rng.normal(0.0, scale, (n, 3)) * moving
-    return (logits, sample["offset"] + noise(length_noise), sample["projection"] + noise(length_noise),
-            sample["direction"] + noise(direction_noise))
+    return NetOutput(logits, sample["offset"] + noise(length_noise), sample["projection"] + noise(length_noise),
+                     sample["direction"] + noise(direction_noise))
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +94,7 @@ def scene():
 @pytest.mark.parametrize("config", [InferConfig(), robust_config(), authors_config(), InferConfig(per_class=False)],
                          ids=["default", "robust", "authors", "joint-clustering"])
 def test_noisy_oracle_finds_door_and_drawer(scene, config):
-    estimate = estimate_articulation(scene["points"], *noisy_outputs(scene), config=config)
+    estimate = estimate_articulation(scene["points"], noisy_outputs(scene), config=config)
     assert estimate.message == ""
     assert len(estimate.parts) == 2
     by_type = {part.joint_type: part for part in estimate.parts}
@@ -125,33 +127,33 @@ def test_clusters_two_doors_of_the_same_class_apart():
         "projection": np.concatenate([left["projection"], left["projection"][door] * mirror]),
         "direction": np.concatenate([left["direction"], left["direction"][door] * mirror]),
     }
-    logits = 5.0 * np.eye(3)[sample["cls"].astype(int)]
-    estimate = estimate_articulation(sample["points"], logits, sample["offset"], sample["projection"],
-                                     sample["direction"])
+    logits = 5.0 * np.eye(NUM_CLASSES)[sample["cls"].astype(int)]
+    estimate = estimate_articulation(sample["points"], NetOutput(logits, sample["offset"], sample["projection"],
+                                                                 sample["direction"]))
     assert sorted(part.joint_type for part in estimate.parts) == [1, 1, 2]
 
 
 def test_point_features_are_averaged_per_part(scene):
     features = np.stack([scene["instance"].astype(float), np.ones(len(scene["points"]))], axis=1)
-    estimate = estimate_articulation(scene["points"], *noisy_outputs(scene), point_features=features)
+    estimate = estimate_articulation(scene["points"], noisy_outputs(scene).replace(point_features=features))
     for part in estimate.parts:
         expected = 1.0 if part.joint_type == JointType.REVOLUTE else 2.0
         np.testing.assert_allclose(part.feature, [expected, 1.0])
 
 
 def test_no_moving_points_gives_empty_estimate_with_message(scene):
-    logits, offset, projection, direction = noisy_outputs(scene)
-    static_logits = np.tile([5.0, 0.0, 0.0], (len(logits), 1))
-    estimate = estimate_articulation(scene["points"], static_logits, offset, projection, direction)
+    outputs = noisy_outputs(scene)
+    static_logits = np.tile([5.0, 0.0, 0.0], (len(outputs.seg_logits), 1))
+    estimate = estimate_articulation(scene["points"], outputs.replace(seg_logits=static_logits))
     assert estimate.is_empty and "no moving points" in estimate.message
-    assert estimate.point_class.shape == (len(logits),) and not estimate.point_class.any()
+    assert estimate.point_class.shape == (len(static_logits),) and not estimate.point_class.any()
 
 
 def test_empty_cloud_gives_empty_estimate():
     empty = np.zeros((0, 3))
-    estimate = estimate_articulation(empty, empty, empty, empty, empty)
+    estimate = estimate_articulation(empty, NetOutput(empty, empty, empty, empty))
     assert estimate.is_empty and "empty cloud" in estimate.message and estimate.num_points == 0
-    assert estimate_articulation([], [], [], [], []).is_empty
+    assert estimate_articulation([], NetOutput([], [], [], [])).is_empty
 
 
 def test_scattered_moving_points_give_no_cluster():
@@ -161,17 +163,19 @@ def test_scattered_moving_points_give_no_cluster():
     logits = np.tile([0.0, 5.0, 0.0], (n, 1))
     # features p + v, p + o spread uniformly over a 6-D box of side ~4 in normalised units: no dense core
     offset, projection = rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, (n, 3))
-    estimate = estimate_articulation(points, logits, offset, projection, rng.normal(size=(n, 3)))
+    estimate = estimate_articulation(points, NetOutput(logits, offset, projection, rng.normal(size=(n, 3))))
     assert estimate.is_empty and "DBSCAN" in estimate.message
 
 
 def test_too_few_moving_points_and_bad_shapes(scene):
-    logits, offset, projection, direction = noisy_outputs(scene)
-    few = np.tile([5.0, 0.0, 0.0], (len(logits), 1))
+    outputs = noisy_outputs(scene)
+    few = np.tile([5.0, 0.0, 0.0], (len(outputs.seg_logits), 1))
     few[:3] = [0.0, 5.0, 0.0]
-    assert estimate_articulation(scene["points"], few, offset, projection, direction).is_empty
+    assert estimate_articulation(scene["points"], outputs.replace(seg_logits=few)).is_empty
     with pytest.raises(ValueError, match="offset"):
-        estimate_articulation(scene["points"], logits, offset[:10], projection, direction)
+        estimate_articulation(scene["points"], outputs.replace(offset=outputs.offset[:10]))
+    with pytest.raises(TypeError, match="NetOutput"):
+        estimate_articulation(scene["points"], (outputs.seg_logits, outputs.offset, outputs.projection))
 
 
 def test_min_samples_scales_with_cloud_size():
@@ -184,16 +188,16 @@ def test_min_samples_scales_with_cloud_size():
 
 
 def test_estimate_batch_and_json_round_trip(scene):
-    outputs = noisy_outputs(scene)
-    batch = [np.stack([scene["points"]] * 2)] + [np.stack([o, o]) for o in outputs]
-    estimates = estimate_batch(*batch)
+    outputs = jax.tree.map(lambda value: np.stack([value, value]), noisy_outputs(scene))
+    estimates = estimate_batch(np.stack([scene["points"]] * 2), outputs)
     assert len(estimates) == 2 and all(len(e.parts) == 2 for e in estimates)
     restored = ArticulationEstimate.from_json(estimates[0].to_json())
     assert json.loads(restored.to_json()) == json.loads(estimates[0].to_json())
     assert isinstance(restored.parts[0], PartEstimate)
     np.testing.assert_allclose(restored.parts[0].axis, estimates[0].parts[0].axis)
     np.testing.assert_array_equal(restored.instance_labels(), estimates[0].instance_labels())
-    empty = ArticulationEstimate.from_json(estimate_articulation(np.zeros((0, 3)), *[np.zeros((0, 3))] * 4).to_json())
+    nothing = NetOutput(*[np.zeros((0, 3))] * 4)
+    empty = ArticulationEstimate.from_json(estimate_articulation(np.zeros((0, 3)), nothing).to_json())
     assert empty.is_empty and empty.message
 
 

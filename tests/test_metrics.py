@@ -194,7 +194,7 @@ def test_samples_from_shards_and_predict_fn_errors(scenes, tmp_path):
     assert list(samples_from_arrays({**shard, **{k: np.asarray(v) for k, v in meta.items()}}))[0]["diagonal"] == 1.0
     results = evaluate_modeling(views, oracle_predict_fn(views))
     assert results["per_category"]["cabinet"]["ap75"] == pytest.approx(100.0)
-    with pytest.raises(ValueError, match="expected"):
+    with pytest.raises(TypeError, match="NetOutput"):
         evaluate_modeling(views, lambda points, up: (points,))
     with pytest.raises(KeyError):
         evaluate_modeling([scenes[2]], oracle_predict_fn(views))

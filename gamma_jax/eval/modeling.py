@@ -1,11 +1,9 @@
 """The articulation-modeling benchmark: labelled views -> batched network outputs -> clustering -> metrics.
 
 `predict_fn(points, up)` maps a batch of clouds (B, N, 3) in metres (camera frame) and their world-up directions in
-the camera frame (B, 3) (None when the samples carry no camera rotation; level-frame networks need them) to
-per-point outputs in metres, camera frame: a tuple `(seg_logits, offset, projection, direction[, point_features])`
-or a mapping with those keys. It runs once per batch
-(one jitted call for many clouds); clustering and scoring run per cloud on the host. The network works in the
-authors' normalised frame, so its predict_fn denormalises lengths (gamma_jax.data.normalize) before returning.
+the camera frame (B, 3) (None when the samples carry no camera rotation; level-frame networks need them) to their
+batched `NetOutput`, lengths in metres, camera frame: a `gamma_jax.infer.predict.Predictor` is one. It runs once per
+batch (one jitted call for many clouds); clustering and scoring run per cloud on the host.
 
 `oracle_predict_fn` turns ground-truth labels into perfect outputs: the upper bound of the clustering stage (and a
 test that an oracle scores AP 100 with ~0 joint errors).
@@ -20,16 +18,17 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Mapping, Sequence
 
+import jax
 import numpy as np
 
 from gamma_jax.data.frames import up_in_camera
 from gamma_jax.eval.metrics import IOU_THRESHOLD, SampleResult, aggregate, evaluate_sample
-from gamma_jax.infer.cluster import InferConfig, estimate_articulation, estimate_batch
+from gamma_jax.infer.cluster import InferConfig, cloud_outputs, estimate_articulation, estimate_batch
 from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.model.network import NetOutput
 from gamma_jax.types import NUM_CLASSES
 
-OUTPUT_KEYS = ("seg_logits", "offset", "projection", "direction", "point_features")
-PredictFn = Callable[[np.ndarray, "np.ndarray | None"], "tuple | Mapping"]
+PredictFn = Callable[[np.ndarray, "np.ndarray | None"], NetOutput]
 EstimateCallback = Callable[[Mapping, ArticulationEstimate, SampleResult], None]
 
 
@@ -54,46 +53,32 @@ def iter_shard_samples(source: str | os.PathLike | Iterable[str | os.PathLike]) 
         yield from samples_from_arrays(read_shard(path))
 
 
-def unpack_outputs(outputs) -> dict[str, np.ndarray | None]:
-    """predict_fn's result as a dict of host numpy arrays (point_features None when absent)."""
-    if isinstance(outputs, Mapping):
-        values = [outputs.get(key) for key in OUTPUT_KEYS]
-    else:
-        outputs = tuple(outputs)
-        if len(outputs) not in (4, 5):
-            raise ValueError(f"predict_fn returned {len(outputs)} arrays; expected (seg_logits, offset, projection, "
-                             "direction[, point_features])")
-        values = list(outputs) + [None] * (5 - len(outputs))
-    missing = [key for key, value in zip(OUTPUT_KEYS[:4], values) if value is None]
-    if missing:
-        raise ValueError(f"predict_fn output lacks {missing}")
-    return {key: None if value is None else np.asarray(value) for key, value in zip(OUTPUT_KEYS, values)}
-
-
-def _cloud_key(points) -> str:
+def cloud_key(points) -> str:
+    """A cloud's identity: the SHA-1 of its float32 points (the oracle looks its labels up by it)."""
     return hashlib.sha1(np.ascontiguousarray(np.asarray(points, np.float32)).tobytes()).hexdigest()
 
 
-def oracle_outputs(sample: Mapping, logit: float = 10.0) -> tuple[np.ndarray, ...]:
+def oracle_outputs(sample: Mapping, logit: float = 10.0) -> NetOutput:
     """Perfect per-point outputs of one sample from its labels: one-hot logits (x `logit`) and the true targets."""
     cls = np.asarray(sample["cls"]).astype(np.int64)
-    logits = logit * np.eye(NUM_CLASSES, dtype=np.float32)[cls]
-    return (logits,) + tuple(np.asarray(sample[key], np.float32) for key in ("offset", "projection", "direction"))
+    vector = lambda key: np.asarray(sample[key], np.float32)  # noqa: E731
+    return NetOutput(seg_logits=logit * np.eye(NUM_CLASSES, dtype=np.float32)[cls], offset=vector("offset"),
+                     projection=vector("projection"), direction=vector("direction"))
 
 
 def oracle_predict_fn(samples: Iterable[Mapping], logit: float = 10.0) -> PredictFn:
     """A predict_fn that returns the ground-truth outputs of any cloud among `samples` (looked up by the bytes of
     its float32 points, so batches may come in any order); an unknown cloud raises KeyError."""
-    table = {_cloud_key(sample["points"]): oracle_outputs(sample, logit) for sample in samples}
+    table = {cloud_key(sample["points"]): oracle_outputs(sample, logit) for sample in samples}
 
     def predict(points_batch, up=None):
         rows = []
         for points in np.asarray(points_batch):
-            key = _cloud_key(points)
+            key = cloud_key(points)
             if key not in table:
                 raise KeyError("oracle_predict_fn: a cloud that is not among its samples")
             rows.append(table[key])
-        return tuple(np.stack(column) for column in zip(*rows))
+        return jax.tree.map(lambda *clouds: np.stack(clouds), *rows)
 
     return predict
 
@@ -105,19 +90,18 @@ def predict_articulations(points_batch, predict_fn: PredictFn, *, infer_config: 
     (DBSCAN's neighbour search and inner loop run without the GIL)."""
     points_batch = np.asarray(points_batch, np.float32)
     start = time.perf_counter()
-    outputs = unpack_outputs(predict_fn(points_batch, up))  # np.asarray waits for the device
+    outputs = predict_fn(points_batch, up)
+    if not isinstance(outputs, NetOutput):
+        raise TypeError(f"predict_fn must return a NetOutput (gamma_jax.model.network), got {type(outputs).__name__}")
+    outputs = jax.tree.map(np.asarray, outputs)  # waits for the device
     network_s = time.perf_counter() - start
     start = time.perf_counter()
     if workers > 1:
-        features = outputs["point_features"]
-        one = lambda i: estimate_articulation(points_batch[i], outputs["seg_logits"][i], outputs["offset"][i],
-                                              outputs["projection"][i], outputs["direction"][i], config=infer_config,
-                                              point_features=None if features is None else features[i])
+        one = lambda i: estimate_articulation(points_batch[i], cloud_outputs(outputs, i), config=infer_config)
         with ThreadPoolExecutor(workers) as pool:
             estimates = list(pool.map(one, range(len(points_batch))))
     else:
-        estimates = estimate_batch(points_batch, outputs["seg_logits"], outputs["offset"], outputs["projection"],
-                                   outputs["direction"], config=infer_config, point_features=outputs["point_features"])
+        estimates = estimate_batch(points_batch, outputs, config=infer_config)
     return estimates, network_s, time.perf_counter() - start
 
 

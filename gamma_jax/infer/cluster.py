@@ -44,12 +44,15 @@ well-supported part in average precision.
 from __future__ import annotations
 
 import dataclasses
+
+import jax
 import numpy as np
 from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
 from gamma_jax.data.normalize import cloud_frame
 from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
+from gamma_jax.model.network import NetOutput
 from gamma_jax.types import MOVING_TYPES, NUM_CLASSES, JointType
 
 AXIS_ESTIMATORS = ("median", "principal")
@@ -219,17 +222,24 @@ def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points
     return np.where(distance <= eps, model.labels_[core][nearest], -1)
 
 
-def estimate_articulation(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
-                          point_features=None) -> ArticulationEstimate:
-    """Parts of one cloud from per-point outputs, all (N, 3) in metres (camera frame); `seg_logits` unnormalised
-    (softmax taken here); optional `point_features` (N, F) are averaged per part. Parts come ordered by confidence.
-    Never raises on degenerate clouds: empty cloud, nothing moving or no DBSCAN cluster give an empty estimate
-    whose `message` says why. Raises ValueError on mismatched shapes."""
+def _check_outputs(outputs) -> NetOutput:
+    if not isinstance(outputs, NetOutput):
+        raise TypeError(f"network outputs must be a NetOutput (gamma_jax.model.network), got {type(outputs).__name__}")
+    return outputs
+
+
+def estimate_articulation(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> ArticulationEstimate:
+    """Parts of one cloud (N, 3) from its per-point network outputs (a NetOutput of one cloud: lengths in metres,
+    the cloud's frame; `seg_logits` unnormalised, softmax taken here; `point_features` (N, F), when given, are
+    averaged per part). Parts come ordered by confidence. Never raises on degenerate clouds: empty cloud, nothing
+    moving or no DBSCAN cluster give an empty estimate whose `message` says why. Raises ValueError on mismatched
+    shapes."""
+    outputs = _check_outputs(outputs)
     points = _as_rows("points", points, None)
     n = len(points)
-    seg_logits, offset, projection, direction = (_as_rows(name, value, n) for name, value in (
-        ("seg_logits", seg_logits), ("offset", offset), ("projection", projection), ("direction", direction)))
-    features = None if point_features is None else _as_rows("point_features", point_features, n, None)
+    seg_logits, offset, projection, direction = (_as_rows(name, getattr(outputs, name), n) for name in (
+        "seg_logits", "offset", "projection", "direction"))
+    features = None if outputs.point_features is None else _as_rows("point_features", outputs.point_features, n, None)
     if n == 0:
         return empty_estimate(np.zeros(0, np.int64), "empty cloud: no points")
     finite = np.all(np.isfinite(np.concatenate([points, seg_logits, offset, projection, direction], axis=1)), axis=1)
@@ -264,19 +274,18 @@ def estimate_articulation(points, seg_logits, offset, projection, direction, *, 
     return ArticulationEstimate(parts=tuple(parts), point_class=point_class, message="")
 
 
-def estimate_batch(points, seg_logits, offset, projection, direction, *, config: InferConfig = InferConfig(),
-                   point_features=None) -> list[ArticulationEstimate]:
-    """`estimate_articulation` for each cloud of a batch (B, N, ...) of outputs (e.g. one jitted network call);
-    clustering loops on the host. Inputs may be jax or numpy arrays of equal-sized clouds."""
-    outputs = {"seg_logits": seg_logits, "offset": offset, "projection": projection, "direction": direction}
-    if point_features is not None:
-        outputs["point_features"] = point_features
+def cloud_outputs(outputs: NetOutput, index: int) -> NetOutput:
+    """The outputs of cloud `index` of a batched NetOutput."""
+    return jax.tree.map(lambda value: value[index], outputs)
+
+
+def estimate_batch(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> list[ArticulationEstimate]:
+    """`estimate_articulation` for each cloud of a batch (B, N, 3) and its batched NetOutput (e.g. one jitted
+    network call); clustering loops on the host. Arrays may be jax or numpy, the clouds of equal size."""
     points = np.asarray(points)  # one device-to-host copy of the whole batch, not one per cloud
-    outputs = {name: np.asarray(value) for name, value in outputs.items()}
-    for name, value in outputs.items():
-        if len(value) != len(points):
-            raise ValueError(f"{name} holds {len(value)} clouds, points {len(points)}")
-    return [estimate_articulation(points[b], outputs["seg_logits"][b], outputs["offset"][b],
-                                  outputs["projection"][b], outputs["direction"][b], config=config,
-                                  point_features=outputs["point_features"][b] if point_features is not None else None)
-            for b in range(len(points))]
+    outputs = jax.tree.map(np.asarray, _check_outputs(outputs))
+    for field in dataclasses.fields(outputs):
+        value = getattr(outputs, field.name)
+        if value is not None and len(value) != len(points):
+            raise ValueError(f"{field.name} holds {len(value)} clouds, points {len(points)}")
+    return [estimate_articulation(points[b], cloud_outputs(outputs, b), config=config) for b in range(len(points))]

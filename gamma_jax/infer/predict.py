@@ -21,7 +21,7 @@ from gamma_jax.data.normalize import denormalize_lengths, normalize_cloud
 from gamma_jax.infer.cluster import InferConfig, estimate_articulation
 from gamma_jax.infer.estimate import ArticulationEstimate
 from gamma_jax.model.config import NetConfig
-from gamma_jax.model.network import check_cloud, forward
+from gamma_jax.model.network import NetOutput, check_cloud, forward
 
 from gamma_jax.assets import SHIPPED_CHECKPOINTS  # package data: found in a wheel install too
 RAW_LIMIT_M = 1e3  # clouds come in metres (normalised on the device); a kilometre-wide one is a units bug
@@ -35,9 +35,9 @@ class Predictor:
     variables: dict
     source: str
 
-    def __call__(self, points, up=None) -> dict[str, np.ndarray]:
-        """seg_logits, offset, projection, direction, point_features (numpy, metres, camera frame), batched like
-        `points`. `up`: the world's up direction in the camera frame, (3,) or (B, 3); needed by networks that take
+    def __call__(self, points, up=None) -> NetOutput:
+        """The network's outputs as numpy, lengths in metres, vectors in the camera frame, batched like `points`
+        (`evaluate_modeling`'s predict_fn is the Predictor itself). `up`: the world's up direction in the camera frame, (3,) or (B, 3); needed by networks that take
         gravity-levelled clouds (`net_config.input_frame == "level"`), ignored by camera-frame ones."""
         checked = check_cloud(points, self.net_config, max_abs=RAW_LIMIT_M)  # shape, dtype, NaN/inf, too few points
         single = checked.ndim == 2
@@ -48,7 +48,7 @@ class Predictor:
                 raise ValueError(f"up must have shape (3,) or ({batch.shape[0]}, 3), got {up.shape}")
         rotation = input_rotation(self.net_config.input_frame, up, batch.shape[:1])
         outputs = jax.device_get(_network(self.net_config)(self.variables, jnp.asarray(batch), jnp.asarray(rotation)))
-        return {key: value[0] for key, value in outputs.items()} if single else outputs
+        return jax.tree.map(lambda value: value[0], outputs) if single else outputs
 
 
 @functools.lru_cache(maxsize=4)
@@ -58,10 +58,9 @@ def _network(net_config: NetConfig):
         normalised, _, scale = normalize_cloud(rotate_vectors(points, rotation))
         out = forward(net_config, variables, normalised, train=False)
         back = rotation.swapaxes(-1, -2)
-        return {"seg_logits": out.seg_logits,
-                "offset": rotate_vectors(denormalize_lengths(out.offset, scale), back),
-                "projection": rotate_vectors(denormalize_lengths(out.projection, scale), back),
-                "direction": rotate_vectors(out.direction, back), "point_features": out.point_features}
+        return out.replace(offset=rotate_vectors(denormalize_lengths(out.offset, scale), back),
+                           projection=rotate_vectors(denormalize_lengths(out.projection, scale), back),
+                           direction=rotate_vectors(out.direction, back))
     return jax.jit(run)
 
 
@@ -92,12 +91,4 @@ def predict(points, predictor: Predictor, infer_config: InferConfig = InferConfi
             up=None) -> ArticulationEstimate:
     """One cloud (N, 3) in metres (camera frame) -> its ArticulationEstimate (parts, joint types, axes, origins,
     confidences), in the camera frame. `up`: the world's up in the camera frame, for level-frame networks."""
-    outputs = predictor(points, up=up)
-    return estimate_articulation(np.asarray(points, np.float32), outputs["seg_logits"], outputs["offset"],
-                                 outputs["projection"], outputs["direction"], config=infer_config,
-                                 point_features=outputs["point_features"])
-
-
-def predict_fn(predictor: Predictor):
-    """`evaluate_modeling`'s predict_fn: a batch of clouds (and their up vectors) -> the network's outputs in metres."""
-    return lambda points, up=None: predictor(points, up=up)
+    return estimate_articulation(np.asarray(points, np.float32), predictor(points, up=up), config=infer_config)

@@ -32,14 +32,19 @@ MAX_ABS_COORDINATE = 2.0  # normalised clouds lie in [-0.5, 0.5]^3 (plus augment
 
 @flax.struct.dataclass
 class NetOutput:
-    """Per-point predictions (B, N, ...) and the features a later affordance scorer reads."""
+    """Per-point predictions ((B,) N, ...) and the features the affordance scorer reads.
+
+    The network's own output is in the normalised cloud frame; `infer.predict.Predictor` returns the same type with
+    the lengths in metres, camera frame, and inference (`infer.estimate`) reads it so. Outputs that did not come
+    from a network (the evaluation's oracle) may leave the features None.
+    """
 
     seg_logits: jax.Array  # (B, N, num_classes)
     offset: jax.Array  # (B, N, 3) point -> part centre
     projection: jax.Array  # (B, N, 3) point -> foot on the joint axis
     direction: jax.Array  # (B, N, 3) joint axis direction (not normalised)
-    point_features: jax.Array  # (B, N, head_width) shared head output
-    global_feature: jax.Array  # (B, C) max-pool of the deepest SA level
+    point_features: jax.Array | None = None  # (B, N, head_width) shared head output
+    global_feature: jax.Array | None = None  # (B, C) max-pool of the deepest SA level
 
 
 class ArticulationNet(nn.Module):
