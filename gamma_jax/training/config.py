@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from gamma_jax.configs.compare import ConfigMismatchError, check_same  # noqa: F401  (checkpoint checks use them)
+from gamma_jax.configs.compare import ConfigMismatchError  # noqa: F401  (re-exported: what checkpoint checks raise)
 from gamma_jax.data.augment import AugmentConfig, SensorConfig
 
 
