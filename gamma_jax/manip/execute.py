@@ -3,8 +3,9 @@
 One call runs a batch of trials of one object (one compiled model) on either rollout engine (`sim/rollout.py`):
 1. contact: pull trials close the hand on the grasp (`primitives.grasp_controls`); push trials approach with the
    hand closed until the fingertips touch the contact point (`push_contact_controls`);
-2. up to `segments` times: plan L steps from where the grasp point is now toward the goal under the current psi
-   (`planner.replan`), execute the first H (`primitives.path_controls`, at `speed`), record where the grasp point
+2. up to `segments` times: plan from where the grasp point is now to the goal under the current psi
+   (`planner.replan`) in L = H x (segments left) equal steps, execute the first H (`primitives.path_controls`, at
+   `speed`; so the last segment ends at the goal), record where the grasp point
    really went, and, when adaptive, refit psi to every point recorded since the start (`refit.refit_batch`); a
    trial whose progress under psi has reached its goal holds still;
 3. `no-adaptation` runs the first estimate's whole plan open loop over the same segments (no refit, no replan).
@@ -34,8 +35,7 @@ class ExecuteConfig:
     """Receding-horizon settings (VAT-Mart allows 5 waypoints; the issue's budget is 5 segments)."""
 
     segments: int = 5
-    plan_steps: int = 24  # L
-    horizon: int = 8  # H (< L)
+    horizon: int = 8  # H: waypoints executed a segment; a plan holds L = H x (segments left) of them
     speed: float = 0.12  # grasp-point speed along the plan (units/s)
     min_segment_s: float = 0.3
     push_depth: float = 0.01  # fingertips aim this far past the contact point (keeps the push in contact)
@@ -43,11 +43,8 @@ class ExecuteConfig:
     refit: RefitConfig = RefitConfig(num_plan_points=96)
 
     def __post_init__(self):
-        if not 1 <= self.horizon <= self.plan_steps:
-            raise ValueError(f"ExecuteConfig.horizon must lie in [1, plan_steps={self.plan_steps}], "
-                             f"got {self.horizon}")
-        if self.segments < 1 or self.speed <= 0:
-            raise ValueError("ExecuteConfig.segments must be >= 1 and speed > 0")
+        if self.horizon < 1 or self.segments < 1 or self.speed <= 0:
+            raise ValueError("ExecuteConfig.horizon and segments must be >= 1 and speed > 0")
         if self.refit.num_plan_points < self.segments * self.horizon:
             raise ValueError(f"ExecuteConfig.refit.num_plan_points must be >= segments x horizon "
                              f"({self.segments * self.horizon}) for the one-to-one assignment")
@@ -68,7 +65,7 @@ class Execution:
     final_values: np.ndarray  # (B,) the target part's joint value at the end
     part_values: np.ndarray  # (B, T) the target part's joint value after every control step
     actual_points: np.ndarray  # (B, S*H, 3) the grasp point recorded at the end of every executed waypoint
-    planned_points: np.ndarray  # (B, S, L, 3) each segment's plan
+    planned_points: list  # S arrays (B, L_s, 3): each segment's plan
     joints: list  # S + 1 JointEstimate batches: the estimate before each segment and after the last refit
     opening_after_contact: np.ndarray  # (B,)
     control_steps: int  # simulated control steps of the whole batch
@@ -126,7 +123,7 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, jo
     tcp = np.where(push[:, None], np.asarray(push_tcp(positions, rotations, gscene, depth)), positions)
     start = jax.vmap(lambda p, r, w: primitives.start_qpos(p, r, w, gscene.config, timing))(tcp, rotations,
                                                                                          np.asarray(widths))
-    start = np.asarray(start)
+    start = np.array(start)
     start[push, 6:] = 0.0  # push: fingers closed from the start
     qpos, qvel = initial_state(gscene, start, object_qpos=object_qpos)
     traj = engine(qpos, qvel, np.asarray(contact))
@@ -153,7 +150,9 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, jo
     done = np.zeros(batch, bool)
     for segment in range(config.segments):
         if adaptive:
-            plan = jax.vmap(lambda j, s, p, r, g: planner.replan(j, s, p, r, g, config.plan_steps))(
+            # the rest of the motion in equal steps over the segments left, so the last segment ends at the goal
+            steps_left = (config.segments - segment) * config.horizon
+            plan = jax.vmap(lambda j, s, p, r, g: planner.replan(j, s, p, r, g, steps_left))(
                 psi, trial_start, current, current_rot, goals)
             head = planner.plan_head(plan, config.horizon)
             planned.append(np.asarray(plan.points))
@@ -195,6 +194,6 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, jo
         history.append(psi)
     part_values = np.concatenate(values, axis=1)
     return Execution(final_values=part_values[:, -1], part_values=part_values,
-                     actual_points=np.concatenate(actual, axis=1), planned_points=np.stack(planned, axis=1),
+                     actual_points=np.concatenate(actual, axis=1), planned_points=planned,
                      joints=history, opening_after_contact=opening_after_contact, control_steps=control_steps,
                      physics_steps=control_steps * gscene.config.control_substeps)

@@ -1,0 +1,61 @@
+"""Receding-horizon execution in the native engine: from an estimate 15 deg and 10 cm off, the adaptive loop opens a
+generated door to its goal (the refit pulls the axis onto the true hinge) while open-loop execution of the same
+estimate falls short; both use the same grasp on the handle and the same budget of segments."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gamma_jax.kinematics import rodrigues
+from gamma_jax.manip.execute import ExecuteConfig, execute, quat_to_matrix
+from gamma_jax.manip.tasks import TASKS, TrialSetup, outcome
+from gamma_jax.manip.types import JointEstimate, stack
+from gamma_jax.objects.mjcf import convert
+from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
+from gamma_jax.sim.rollout import make_rollout
+from test_rollout import door_object, handle_grasp
+
+START, DELTA = 0.1, math.radians(45)
+
+
+@pytest.mark.slow
+def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
+    gscene = build_gripper_scene(convert(door_object(), tmp_path / "door").xml_path, GripperConfig.cpu())
+    centre, rotation, width, axis, anchor = handle_grasp(gscene)
+    turn = np.asarray(rodrigues(axis, START))  # the handle where the door stands at START
+    grasp, grasp_rotation = turn @ (centre - anchor) + anchor, turn @ rotation
+    qpos = gscene.model.qpos0.copy()
+    qpos[gscene.model.jnt_qposadr[gscene.scene.part_joints[0]]] = START
+    wrong_axis = np.asarray(rodrigues(np.array([1.0, 0.0, 0.0]), math.radians(15))) @ axis
+    wrong = stack([JointEstimate.create("revolute", wrong_axis, anchor + np.array([0.0, 0.1, 0.0]))])
+    setup = TrialSetup(task=TASKS["pull-door"], part=0, delta=DELTA, start=START, goal=START + DELTA,
+                       object_qpos=qpos)
+    runs = {}
+    with make_rollout(gscene, "native", nthread=2) as engine:
+        for adaptive in (True, False):
+            runs[adaptive] = execute(gscene, engine, qpos[None], 0, wrong, grasp[None], grasp_rotation[None],
+                                     np.array([width]), np.array([False]), np.array([DELTA]), ExecuteConfig(),
+                                     adaptive=adaptive)
+    adaptive, open_loop = runs[True], runs[False]
+    assert adaptive.opening_after_contact[0] > 1e-3  # the hand holds the handle
+    assert outcome(float(adaptive.final_values[0]), setup).success
+    assert not outcome(float(open_loop.final_values[0]), setup).success
+    assert adaptive.final_values[0] > open_loop.final_values[0] + 0.1
+    errors = [math.degrees(math.acos(min(1.0, abs(float(np.dot(np.asarray(j.axis[0]), axis))))))
+              for j in adaptive.joints]
+    assert errors[0] == pytest.approx(15.0, abs=1e-3) and errors[-1] < 3.0  # the refit found the hinge
+    assert all(math.isclose(e, 15.0, abs_tol=1e-3) for e in
+               [math.degrees(math.acos(min(1.0, abs(float(np.dot(np.asarray(j.axis[0]), axis))))))
+                for j in open_loop.joints])  # open loop never refits
+    assert adaptive.actual_points.shape == (1, 5 * ExecuteConfig().horizon, 3)
+    assert adaptive.physics_steps == adaptive.control_steps * gscene.config.control_substeps
+
+
+def test_quaternions_and_bad_configs():
+    np.testing.assert_allclose(quat_to_matrix(np.array([1.0, 0, 0, 0])), np.eye(3))
+    half = math.sqrt(0.5)
+    np.testing.assert_allclose(quat_to_matrix(np.array([half, 0, 0, half])),
+                               [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
+    with pytest.raises(ValueError, match="horizon and segments"):
+        ExecuteConfig(horizon=0)
