@@ -25,7 +25,8 @@ import numpy as np
 from gamma_jax.data.config import get_config as get_data_config
 from gamma_jax.data.frames import up_in_camera
 from gamma_jax.data.online import render_pool
-from gamma_jax.infer.cluster import InferConfig, estimate_articulation
+from gamma_jax.infer.cluster import InferConfig
+from gamma_jax.infer.estimate import estimate_articulation
 from gamma_jax.infer.predict import load_predictor, predict
 from gamma_jax.provenance import device_description, git_commit
 

@@ -16,7 +16,7 @@ from gamma_jax.data.augment import SensorConfig
 from gamma_jax.data.config import cpu_config
 from gamma_jax.eval.benchmark import evaluate_and_report, folder_samples, with_sensor
 from gamma_jax.eval.modeling import evaluate_modeling, oracle_predict_fn
-from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.infer.predict import load_predictor, predict
 from gamma_jax.model.config import get_config as get_net_config
 from gamma_jax.model.network import init_model

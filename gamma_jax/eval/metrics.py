@@ -29,7 +29,7 @@ from typing import Iterable, Mapping
 import numpy as np
 from gamma_jax import kinematics
 from gamma_jax.assignment import solve_host
-from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.types import JointType
 
 IOU_THRESHOLD = 0.75

@@ -23,8 +23,9 @@ import numpy as np
 
 from gamma_jax.data.frames import up_in_camera
 from gamma_jax.eval.metrics import IOU_THRESHOLD, SampleResult, aggregate, evaluate_sample
-from gamma_jax.infer.cluster import InferConfig, cloud_outputs, estimate_articulation, estimate_batch
-from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.infer.cluster import InferConfig
+from gamma_jax.infer.estimate import cloud_outputs, estimate_articulation, estimate_batch
+from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.model.network import NetOutput
 from gamma_jax.types import NUM_CLASSES
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from gamma_jax.assignment import solve_host
 from gamma_jax.eval.metrics import average_metrics, iou_matrix, true_parts
-from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.plotting import frame_cloud_axes, save_figure, view_frame
 from gamma_jax.provenance import device_description, git_commit
 

@@ -19,8 +19,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from gamma_jax.data.frames import input_rotation
-from gamma_jax.data.normalize import cloud_frame
+from gamma_jax.grasp.affordance import scorer_inputs
 from gamma_jax.grasp.features import ScorerInputs
 from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose
 from gamma_jax.grasp.trials import TrialConfig, commanded_displacement, run_trials
@@ -74,27 +73,6 @@ def to_world(points_c: np.ndarray, rotation_wc: np.ndarray, position_w: np.ndarr
     return points_c @ rotation_wc.T + position_w
 
 
-def scorer_inputs(points: np.ndarray, outputs, part, proposals, up: np.ndarray, input_frame: str) -> ScorerInputs:
-    """ScorerInputs of K proposals on one estimated `part` of a camera-frame cloud (levelled, scale-normalised)."""
-    rotation = input_rotation(input_frame, up, ())  # input-from-camera
-    centre, scale = (np.asarray(a, np.float64) for a in cloud_frame(points @ rotation.T))
-    count = proposals.num
-
-    def level_point(x):
-        return (np.asarray(x, np.float64) @ rotation.T - centre) / scale
-
-    part_points = points[part.point_indices]
-    tile = lambda v: np.repeat(np.asarray(v, np.float32)[None], count, axis=0)  # noqa: E731
-    return ScorerInputs(
-        global_feature=tile(outputs.global_feature), part_feature=tile(part.feature),
-        joint_type=np.full(count, int(part.joint_type), np.int32),
-        axis=tile(rotation @ np.asarray(part.axis, np.float64)), origin=tile(level_point(part.origin)),
-        part_centre=tile(level_point(part_points.mean(axis=0))),
-        position=level_point(np.asarray(proposals.fingertip)).astype(np.float32),
-        rotation=np.einsum("ij,kjl->kil", rotation, np.asarray(proposals.rotation)).astype(np.float32),
-        width=np.asarray(proposals.width, np.float32), scale=np.full(count, float(scale), np.float32))
-
-
 def label_object(gscene: GripperScene, engine, predictor, render_config, seed: int, diagonal: float,
                  config: GraspDataConfig, *, infer_config=None) -> dict[str, np.ndarray]:
     """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, part, cloud}.
@@ -102,7 +80,7 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
     `seed` decides the states, cameras and proposals (with `config.seed`)."""
     from gamma_jax.data.generate import render_scene
     from gamma_jax.eval.metrics import iou_matrix
-    from gamma_jax.infer.cluster import InferConfig, estimate_articulation
+    from gamma_jax.infer import InferConfig, estimate_articulation
 
     infer_config = infer_config or InferConfig()
     rng = np.random.default_rng([int(seed) % 2**63, config.seed])

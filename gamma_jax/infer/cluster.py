@@ -1,4 +1,5 @@
-"""Per-point network outputs -> ArticulationEstimate: DBSCAN grouping of moving points, then per-cluster voting.
+"""The parts of GAMMA's inference that group and vote: DBSCAN over the moving points, and the per-cluster axis and
+origin estimators, with `InferConfig` (the knobs) and its presets. `gamma_jax.infer.estimate` runs them on a cloud.
 
 GAMMA's inference (authors' code): points predicted moving (argmax class != 0) are grouped, per predicted class, by
 DBSCAN on the 6-D feature `[p + v, p + o]` (each point's foot on its joint axis and its part's centroid), computed in
@@ -6,33 +7,27 @@ the authors' normalised frame (bbox centre, largest extent; eps 0.1, min_samples
 joint type by vote, axis = normalised median of the predicted directions d, origin = median of p + v.
 
 Here `min_samples` scales with the cloud size (a fraction of N, with a floor), so 2048-point clouds cluster like
-10000-point ones. Options beyond the authors', chosen by `InferConfig`:
+10000-point ones. Options beyond the authors', chosen by `InferConfig` (the defaults were chosen on the validation
+split; the measured effect of every option is in experiments/results/diagnose_modeling/diagnose.md):
 - `axis_estimator="principal"`: the principal eigenvector of the mean outer product of the normalised d (blind to
   sign flips), refined on the points within `trim_deg` of it, oriented by the majority of the inliers' signs.
   Robust to sign-flipped and off-axis predictions, where the coordinate-wise median is pulled off the axis; on
   plain Gaussian noise without outliers it is a little less accurate than the median (the trim drops inliers).
 - `origin_estimator="orthogonal_median"`: the median of p + v after removing its component along the axis, so the
   spread of the feet along the axis (a door's height) does not leak into the perpendicular coordinates.
-- `origin_estimator="near_axis"`: the orthogonal median over only the `near_axis_fraction` of the part's points
-  whose predicted v (perpendicular to the axis) is shortest. Why: the network's projection vectors are shrunk
-  (median |v_pred| / |v_true| ~ 0.55 on validation revolute parts; it hedges between the two possible hinge sides of a
-  closed door), so the error of a foot p + v grows with the point's distance from the hinge; the points nearest
-  the hinge give the least biased feet. The default: on 96 validation objects it takes the origin error from 12.0
-  (orthogonal median) to 4.0 in the paper's units (5 % / 10 % / 25 % of the points: 4.1 / 4.0 / 4.7;
-  experiments/results/diagnose_modeling).
+- `origin_estimator="near_axis"` (the default): the orthogonal median over only the `near_axis_fraction` of the
+  part's points whose predicted v (perpendicular to the axis) is shortest. Why: the network's projection vectors
+  are shrunk (it hedges between the two possible hinge sides of a closed door), so the error of a foot p + v grows
+  with the point's distance from the hinge; the points nearest the hinge give the least biased feet.
 - `per_class=False`: cluster all moving points together and vote the type (a part split between the two moving
   classes stays one part).
-- `max_cluster_points` (default 1000; 0 = all points, the authors): DBSCAN runs on a fixed subset of a class's
-  moving points with `min_samples` scaled alike, and the rest take their nearest core point's label. On validation
-  clouds of 10000 points it gave the same AP75 / axis / origin as full DBSCAN at a quarter of the time
-  (experiments/results/diagnose_modeling).
+- `max_cluster_points` (0 = all points, the authors): DBSCAN runs on a fixed subset of a class's moving points with
+  `min_samples` scaled alike, and the rest take their nearest core point's label: the same parts at a fraction of
+  the time on large clouds.
 - `eps` and `projection_weight` (the weight of p + v in the feature; authors 0.1 and 1): the default clusters on the
-  predicted centroids p + o alone with eps 0.075. The network's feet p + v are smeared across each door (it hedges
-  between the possible hinge sides), which joins neighbouring doors. In three validation sweeps (two checkpoints,
-  24 and 96 objects) centroid-only clustering with eps 0.05 or 0.075 beat the authors' feature by 2.5-5.5 AP75;
-  0.05 was up to 2 points better on average but splits large parts (validation microwaves 91.5 vs 100 AP75; the
-  real microwave 7236 50 vs 100), so the default is 0.075 (experiments/results/diagnose_modeling). The axis and
-  origin still come from d and p + v.
+  predicted centroids p + o alone. The network's feet p + v are smeared across each door (it hedges between the
+  possible hinge sides), which joins neighbouring doors; a smaller eps splits large parts. The axis and origin
+  still come from d and p + v.
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -45,15 +40,9 @@ from __future__ import annotations
 
 import dataclasses
 
-import jax
 import numpy as np
 from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
-
-from gamma_jax.data.normalize import cloud_frame
-from gamma_jax.infer.estimate import ArticulationEstimate, PartEstimate, empty_estimate
-from gamma_jax.model.network import NetOutput
-from gamma_jax.types import MOVING_TYPES, NUM_CLASSES, JointType
 
 AXIS_ESTIMATORS = ("median", "principal")
 ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
@@ -62,8 +51,8 @@ ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 @dataclasses.dataclass(frozen=True)
 class InferConfig:
     """Knobs of the clustering and voting. min_samples is the authors' (100 of 10000 points); the other defaults were
-    chosen on the validation split (module docstring): centroid-only DBSCAN feature with eps 0.075, the near-axis
-    origin, DBSCAN on a subset. `authors_config()` gives the authors' settings."""
+    chosen on the validation split (module docstring): centroid-only DBSCAN feature, the near-axis origin, DBSCAN on
+    a subset. `authors_config()` gives the authors' settings."""
 
     eps: float = 0.075  # DBSCAN radius in normalised units (authors: 0.1)
     min_samples_fraction: float = 0.01  # min_samples = max(min_samples_floor, round(fraction * N))
@@ -108,12 +97,6 @@ INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": ro
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
     norm = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.where(norm > eps, v / np.maximum(norm, eps), 0.0)
-
-
-def softmax(logits: np.ndarray) -> np.ndarray:
-    shifted = logits - np.max(logits, axis=-1, keepdims=True)
-    weights = np.exp(shifted)
-    return weights / np.sum(weights, axis=-1, keepdims=True)
 
 
 def median_axis(directions: np.ndarray) -> np.ndarray:
@@ -177,33 +160,6 @@ def estimate_origin(feet: np.ndarray, axis: np.ndarray, centroid: np.ndarray, co
     return point + np.dot(centroid - point, axis) * axis
 
 
-def _as_rows(name: str, value, n: int | None, width: int | None = 3) -> np.ndarray:
-    """`value` as a float (n, width) array (an empty input of any shape counts as (0, width)); else ValueError."""
-    value = np.asarray(value, np.float64)
-    if value.size == 0 and n in (None, 0):
-        value = value.reshape(0, width or 0)
-    if value.ndim != 2 or (n is not None and value.shape[0] != n) or (width is not None and value.shape[1] != width):
-        raise ValueError(f"{name} has shape {value.shape}; expected ({'N' if n is None else n}, {width or 'F'})")
-    return value
-
-
-def _make_part(indices, joint_type, points, probs, point_class, offset, projection, direction, features, config):
-    n = len(points)
-    centroid = np.median(points[indices] + offset[indices], axis=0)
-    axis = estimate_axis(direction[indices], config)
-    origin = estimate_origin(points[indices] + projection[indices], axis, centroid, config, projection[indices])
-    size_term = min(1.0, len(indices) / (config.full_size_fraction * n))
-    return PartEstimate(
-        joint_type=JointType(joint_type),
-        axis=axis,
-        origin=origin,
-        point_indices=np.asarray(indices, np.int64),
-        confidence=float(np.clip(np.mean(probs[indices, joint_type]) * size_term, 0.0, 1.0)),
-        type_vote=float(np.mean(point_class[indices] == joint_type)),
-        feature=None if features is None else np.mean(features[indices], axis=0),
-    )
-
-
 def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points: int) -> np.ndarray:
     """DBSCAN labels (-1 noise) of `features` (M, F). Above `max_points` rows (0: never), DBSCAN runs on a fixed
     subset of `max_points` rows with `min_samples` scaled by the same fraction (the density threshold is kept), and
@@ -220,72 +176,3 @@ def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points
         return np.full(count, -1, np.int64)
     distance, nearest = cKDTree(features[subset][core]).query(features, k=1)  # 3x faster than sklearn's here
     return np.where(distance <= eps, model.labels_[core][nearest], -1)
-
-
-def _check_outputs(outputs) -> NetOutput:
-    if not isinstance(outputs, NetOutput):
-        raise TypeError(f"network outputs must be a NetOutput (gamma_jax.model.network), got {type(outputs).__name__}")
-    return outputs
-
-
-def estimate_articulation(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> ArticulationEstimate:
-    """Parts of one cloud (N, 3) from its per-point network outputs (a NetOutput of one cloud: lengths in metres,
-    the cloud's frame; `seg_logits` unnormalised, softmax taken here; `point_features` (N, F), when given, are
-    averaged per part). Parts come ordered by confidence. Never raises on degenerate clouds: empty cloud, nothing
-    moving or no DBSCAN cluster give an empty estimate whose `message` says why. Raises ValueError on mismatched
-    shapes."""
-    outputs = _check_outputs(outputs)
-    points = _as_rows("points", points, None)
-    n = len(points)
-    seg_logits, offset, projection, direction = (_as_rows(name, getattr(outputs, name), n) for name in (
-        "seg_logits", "offset", "projection", "direction"))
-    features = None if outputs.point_features is None else _as_rows("point_features", outputs.point_features, n, None)
-    if n == 0:
-        return empty_estimate(np.zeros(0, np.int64), "empty cloud: no points")
-    finite = np.all(np.isfinite(np.concatenate([points, seg_logits, offset, projection, direction], axis=1)), axis=1)
-    point_class = np.argmax(np.where(np.isfinite(seg_logits), seg_logits, -np.inf), axis=1)
-    point_class = np.where(np.isfinite(seg_logits).any(axis=1), point_class, 0)
-    probs = softmax(np.where(finite[:, None], seg_logits, 0.0))
-    moving = finite & (point_class != 0)
-    if not moving.any():
-        return empty_estimate(point_class, f"no moving points: all {n} points were predicted static"
-                              + ("" if finite.all() else f" or had non-finite outputs ({np.sum(~finite)})"))
-    centre, scale = (np.asarray(x, np.float64) for x in cloud_frame(points[finite]))
-    feature6 = np.concatenate([config.projection_weight * (points + projection - centre), points + offset - centre],
-                              axis=1) / scale
-    min_samples = config.min_samples(n)
-    groups = [np.flatnonzero(moving & (point_class == c)) for c in MOVING_TYPES] if config.per_class \
-        else [np.flatnonzero(moving)]
-    parts = []
-    for group in groups:
-        if len(group) < min_samples:
-            continue
-        labels = dbscan_labels(feature6[group], config.eps, min_samples, config.max_cluster_points)
-        for label in np.unique(labels[labels >= 0]):
-            indices = group[labels == label]
-            votes = np.bincount(point_class[indices], minlength=NUM_CLASSES)
-            joint_type = max(MOVING_TYPES, key=lambda t: votes[t])  # ties: the first, revolute
-            parts.append(_make_part(indices, joint_type, points, probs, point_class, offset, projection, direction,
-                                    features, config))
-    if not parts:
-        return empty_estimate(point_class, f"no cluster: DBSCAN (eps={config.eps}, min_samples={min_samples}) found "
-                              f"none among the {int(moving.sum())} moving points of {n}")
-    parts.sort(key=lambda part: -part.confidence)
-    return ArticulationEstimate(parts=tuple(parts), point_class=point_class, message="")
-
-
-def cloud_outputs(outputs: NetOutput, index: int) -> NetOutput:
-    """The outputs of cloud `index` of a batched NetOutput."""
-    return jax.tree.map(lambda value: value[index], outputs)
-
-
-def estimate_batch(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> list[ArticulationEstimate]:
-    """`estimate_articulation` for each cloud of a batch (B, N, 3) and its batched NetOutput (e.g. one jitted
-    network call); clustering loops on the host. Arrays may be jax or numpy, the clouds of equal size."""
-    points = np.asarray(points)  # one device-to-host copy of the whole batch, not one per cloud
-    outputs = jax.tree.map(np.asarray, _check_outputs(outputs))
-    for field in dataclasses.fields(outputs):
-        value = getattr(outputs, field.name)
-        if value is not None and len(value) != len(points):
-            raise ValueError(f"{field.name} holds {len(value)} clouds, points {len(points)}")
-    return [estimate_articulation(points[b], cloud_outputs(outputs, b), config=config) for b in range(len(points))]

@@ -1,126 +1,117 @@
-"""Result types of articulation inference: one `PartEstimate` per movable part found, grouped in an
-`ArticulationEstimate` for one cloud. Host-side numpy (clustering runs on the host), frozen, JSON round-trippable.
+"""Cloud + network outputs -> ArticulationEstimate: GAMMA's inference on one cloud (or each of a batch).
 
-An estimate may be empty (no parts); its `message` then says why (empty cloud, nothing predicted moving, DBSCAN
-found no cluster), so a caller never has to catch an exception to learn that a cloud holds no articulation.
+Moving points (argmax class != 0) are grouped per predicted class by DBSCAN in the authors' normalised frame, each
+cluster votes its joint type, and the axis and origin come from the cluster's predicted directions and axis feet
+(`gamma_jax.infer.cluster` holds those pieces and `InferConfig`). Host-side numpy: clustering runs on the host,
+after one device-to-host copy of a batch's outputs.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 
+import jax
 import numpy as np
+from scipy.special import softmax
 
-from gamma_jax.types import JointType
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class PartEstimate:
-    """One movable part: its joint (type, oriented unit axis, a point on the axis) and the points it owns.
-
-    Lengths are in the units of the cloud given to inference (metres, camera frame). `confidence` in [0, 1] ranks
-    parts for average precision (see `gamma_jax.infer.cluster` for its definition); `type_vote` is the fraction of
-    the part's points whose predicted class is `joint_type`; `feature` is the mean per-point network feature over
-    the part's points (None when no features were given), the articulation feature of the affordance scorer.
-    """
-
-    joint_type: JointType
-    axis: np.ndarray  # (3,) unit, oriented so that increasing the joint value opens the part
-    origin: np.ndarray  # (3,) a point on the axis (revolute); a point on the sliding line (prismatic)
-    point_indices: np.ndarray  # (M,) int indices into the cloud
-    confidence: float
-    type_vote: float
-    feature: np.ndarray | None = None  # (F,)
-
-    @property
-    def joint_name(self) -> str:
-        """'revolute' or 'prismatic' ('static' for a part voted static, which inference never returns)."""
-        return JointType(self.joint_type).label
-
-    @property
-    def num_points(self) -> int:
-        return int(len(self.point_indices))
-
-    def to_dict(self) -> dict:
-        return {
-            "joint_type": int(self.joint_type),
-            "joint_name": self.joint_name,
-            "axis": [float(x) for x in self.axis],
-            "origin": [float(x) for x in self.origin],
-            "point_indices": [int(i) for i in self.point_indices],
-            "confidence": float(self.confidence),
-            "type_vote": float(self.type_vote),
-            "feature": None if self.feature is None else [float(x) for x in self.feature],
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "PartEstimate":
-        feature = data.get("feature")
-        return cls(
-            joint_type=JointType.parse(int(data["joint_type"])),
-            axis=np.asarray(data["axis"], np.float64),
-            origin=np.asarray(data["origin"], np.float64),
-            point_indices=np.asarray(data["point_indices"], np.int64),
-            confidence=float(data["confidence"]),
-            type_vote=float(data["type_vote"]),
-            feature=None if feature is None else np.asarray(feature, np.float64),
-        )
+from gamma_jax.data.normalize import cloud_frame
+from gamma_jax.infer.cluster import InferConfig, dbscan_labels, estimate_axis, estimate_origin
+from gamma_jax.infer.types import ArticulationEstimate, PartEstimate, empty_estimate
+from gamma_jax.model.network import NetOutput
+from gamma_jax.types import MOVING_TYPES, NUM_CLASSES, JointType
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class ArticulationEstimate:
-    """All parts found in one cloud, the per-point class prediction (N,), and a message when nothing was found."""
-
-    parts: tuple[PartEstimate, ...]
-    point_class: np.ndarray  # (N,) argmax class per point: 0 static, 1 revolute, 2 prismatic
-    message: str = ""
-
-    @property
-    def num_points(self) -> int:
-        return int(len(self.point_class))
-
-    @property
-    def is_empty(self) -> bool:
-        return not self.parts
-
-    def instance_labels(self) -> np.ndarray:
-        """(N,) predicted part id per point: k + 1 for a point of `parts[k]`, 0 for points in no part."""
-        labels = np.zeros(self.num_points, np.int64)
-        for k, part in enumerate(self.parts):
-            labels[part.point_indices] = k + 1
-        return labels
-
-    def part_masks(self) -> np.ndarray:
-        """(P, N) bool: mask of each part's points."""
-        masks = np.zeros((len(self.parts), self.num_points), bool)
-        for k, part in enumerate(self.parts):
-            masks[k, part.point_indices] = True
-        return masks
-
-    def to_dict(self) -> dict:
-        return {
-            "parts": [part.to_dict() for part in self.parts],
-            "point_class": [int(c) for c in self.point_class],
-            "message": self.message,
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "ArticulationEstimate":
-        return cls(
-            parts=tuple(PartEstimate.from_dict(p) for p in data["parts"]),
-            point_class=np.asarray(data["point_class"], np.int64),
-            message=str(data.get("message", "")),
-        )
-
-    def to_json(self, **dumps_kwargs) -> str:
-        return json.dumps(self.to_dict(), **dumps_kwargs)
-
-    @classmethod
-    def from_json(cls, text: str) -> "ArticulationEstimate":
-        return cls.from_dict(json.loads(text))
+def _as_rows(name: str, value, n: int | None, width: int | None = 3) -> np.ndarray:
+    """`value` as a float (n, width) array (an empty input of any shape counts as (0, width)); else ValueError."""
+    value = np.asarray(value, np.float64)
+    if value.size == 0 and n in (None, 0):
+        value = value.reshape(0, width or 0)
+    if value.ndim != 2 or (n is not None and value.shape[0] != n) or (width is not None and value.shape[1] != width):
+        raise ValueError(f"{name} has shape {value.shape}; expected ({'N' if n is None else n}, {width or 'F'})")
+    return value
 
 
-def empty_estimate(point_class: np.ndarray, message: str) -> ArticulationEstimate:
-    """A well-formed estimate with no parts, explaining why in `message`."""
-    return ArticulationEstimate(parts=(), point_class=np.asarray(point_class, np.int64).reshape(-1), message=message)
+def _make_part(indices, joint_type, points, probs, point_class, offset, projection, direction, features, config):
+    n = len(points)
+    centroid = np.median(points[indices] + offset[indices], axis=0)
+    axis = estimate_axis(direction[indices], config)
+    origin = estimate_origin(points[indices] + projection[indices], axis, centroid, config, projection[indices])
+    size_term = min(1.0, len(indices) / (config.full_size_fraction * n))
+    return PartEstimate(
+        joint_type=JointType(joint_type),
+        axis=axis,
+        origin=origin,
+        point_indices=np.asarray(indices, np.int64),
+        confidence=float(np.clip(np.mean(probs[indices, joint_type]) * size_term, 0.0, 1.0)),
+        type_vote=float(np.mean(point_class[indices] == joint_type)),
+        feature=None if features is None else np.mean(features[indices], axis=0),
+    )
+
+
+def _check_outputs(outputs) -> NetOutput:
+    if not isinstance(outputs, NetOutput):
+        raise TypeError(f"network outputs must be a NetOutput (gamma_jax.model.network), got {type(outputs).__name__}")
+    return outputs
+
+
+def estimate_articulation(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> ArticulationEstimate:
+    """Parts of one cloud (N, 3) from its per-point network outputs (a NetOutput of one cloud: lengths in metres,
+    the cloud's frame; `seg_logits` unnormalised, softmax taken here; `point_features` (N, F), when given, are
+    averaged per part). Parts come ordered by confidence. Never raises on degenerate clouds: empty cloud, nothing
+    moving or no DBSCAN cluster give an empty estimate whose `message` says why. Raises ValueError on mismatched
+    shapes."""
+    outputs = _check_outputs(outputs)
+    points = _as_rows("points", points, None)
+    n = len(points)
+    seg_logits, offset, projection, direction = (_as_rows(name, getattr(outputs, name), n) for name in (
+        "seg_logits", "offset", "projection", "direction"))
+    features = None if outputs.point_features is None else _as_rows("point_features", outputs.point_features, n, None)
+    if n == 0:
+        return empty_estimate(np.zeros(0, np.int64), "empty cloud: no points")
+    finite = np.all(np.isfinite(np.concatenate([points, seg_logits, offset, projection, direction], axis=1)), axis=1)
+    point_class = np.argmax(np.where(np.isfinite(seg_logits), seg_logits, -np.inf), axis=1)
+    point_class = np.where(np.isfinite(seg_logits).any(axis=1), point_class, 0)
+    probs = softmax(np.where(finite[:, None], seg_logits, 0.0), axis=1)
+    moving = finite & (point_class != 0)
+    if not moving.any():
+        return empty_estimate(point_class, f"no moving points: all {n} points were predicted static"
+                              + ("" if finite.all() else f" or had non-finite outputs ({np.sum(~finite)})"))
+    centre, scale = (np.asarray(x, np.float64) for x in cloud_frame(points[finite]))
+    feature6 = np.concatenate([config.projection_weight * (points + projection - centre), points + offset - centre],
+                              axis=1) / scale
+    min_samples = config.min_samples(n)
+    groups = [np.flatnonzero(moving & (point_class == c)) for c in MOVING_TYPES] if config.per_class \
+        else [np.flatnonzero(moving)]
+    parts = []
+    for group in groups:
+        if len(group) < min_samples:
+            continue
+        labels = dbscan_labels(feature6[group], config.eps, min_samples, config.max_cluster_points)
+        for label in np.unique(labels[labels >= 0]):
+            indices = group[labels == label]
+            votes = np.bincount(point_class[indices], minlength=NUM_CLASSES)
+            joint_type = max(MOVING_TYPES, key=lambda t: votes[t])  # ties: the first, revolute
+            parts.append(_make_part(indices, joint_type, points, probs, point_class, offset, projection, direction,
+                                    features, config))
+    if not parts:
+        return empty_estimate(point_class, f"no cluster: DBSCAN (eps={config.eps}, min_samples={min_samples}) found "
+                              f"none among the {int(moving.sum())} moving points of {n}")
+    parts.sort(key=lambda part: -part.confidence)
+    return ArticulationEstimate(parts=tuple(parts), point_class=point_class, message="")
+
+
+def cloud_outputs(outputs: NetOutput, index: int) -> NetOutput:
+    """The outputs of cloud `index` of a batched NetOutput."""
+    return jax.tree.map(lambda value: value[index], outputs)
+
+
+def estimate_batch(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> list[ArticulationEstimate]:
+    """`estimate_articulation` for each cloud of a batch (B, N, 3) and its batched NetOutput (e.g. one jitted
+    network call); clustering loops on the host. Arrays may be jax or numpy, the clouds of equal size."""
+    points = np.asarray(points)  # one device-to-host copy of the whole batch, not one per cloud
+    outputs = jax.tree.map(np.asarray, _check_outputs(outputs))
+    for field in dataclasses.fields(outputs):
+        value = getattr(outputs, field.name)
+        if value is not None and len(value) != len(points):
+            raise ValueError(f"{field.name} holds {len(value)} clouds, points {len(points)}")
+    return [estimate_articulation(points[b], cloud_outputs(outputs, b), config=config) for b in range(len(points))]

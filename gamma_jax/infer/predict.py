@@ -18,8 +18,9 @@ import numpy as np
 
 from gamma_jax.data.frames import input_rotation, rotate_vectors
 from gamma_jax.data.normalize import denormalize_lengths, normalize_cloud
-from gamma_jax.infer.cluster import InferConfig, estimate_articulation
-from gamma_jax.infer.estimate import ArticulationEstimate
+from gamma_jax.infer.cluster import InferConfig
+from gamma_jax.infer.estimate import estimate_articulation
+from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.model.config import NetConfig
 from gamma_jax.model.network import NetOutput, check_cloud, forward
 
