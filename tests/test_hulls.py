@@ -7,6 +7,7 @@ import pytest
 
 import coacd
 from gamma_jax.objects import hull_cache, hull_geometry
+from gamma_jax.objects.hull_cache import CoacdParams
 from gamma_jax.objects.concavity import concavity, point_triangle_distance
 from gamma_jax.objects.hull_geometry import weld
 from gamma_jax.objects.hulls import HullParams, piece_hulls
@@ -192,7 +193,7 @@ def test_concave_piece_goes_through_coacd_and_the_cache(tmp_path, monkeypatch):
 def test_corrupt_cache_file_is_recomputed(tmp_path):
     v, f = l_mesh()
     welded = weld(v, f)
-    path = tmp_path / f"{hull_cache.mesh_hash(*welded, HullParams())}.npz"
+    path = tmp_path / f"{hull_cache.mesh_hash(*welded, CoacdParams())}.npz"
     path.write_bytes(b"not a zip file")
     result = piece_hulls(v, f, label="L", cache_dir=tmp_path)
     assert result.stats.coacd_runs == 1 and len(result.hulls) >= 2
@@ -202,12 +203,21 @@ def test_corrupt_cache_file_is_recomputed(tmp_path):
 
 def test_cache_key_covers_mesh_and_coacd_params_only():
     v, f = l_mesh()
-    key = hull_cache.mesh_hash(v, f, HullParams())
-    assert key == hull_cache.mesh_hash(v.copy(), f.copy(), HullParams(detail_size=3.0, concavity_tolerance=0.1))
-    assert key != hull_cache.mesh_hash(v, f, HullParams(coacd_threshold=0.08))
+    key = hull_cache.mesh_hash(v, f, CoacdParams())
+    assert key == hull_cache.mesh_hash(v.copy(), f.copy(), HullParams(detail_size=3.0, concavity_tolerance=0.1).coacd)
+    assert key != hull_cache.mesh_hash(v, f, CoacdParams(threshold=0.08))
     moved = v.copy()
     moved[0, 0] += 1e-9
-    assert key != hull_cache.mesh_hash(moved, f, HullParams())
+    assert key != hull_cache.mesh_hash(moved, f, CoacdParams())
+
+
+def test_cache_key_is_stable_so_existing_caches_stay_valid():
+    """The hash of a fixed mesh under the default and a changed setting, as computed before CoacdParams existed."""
+    v, f = np.arange(24, dtype=float).reshape(8, 3), np.array([[0, 1, 2], [2, 3, 4]])
+    assert hull_cache.mesh_hash(v, f, CoacdParams()) == \
+        "44a4af78dcc5a23e3fccbc2fe107d2dba4368751d3ba8f90b8bbd8f5a097bf83"
+    assert hull_cache.mesh_hash(v, f, CoacdParams(threshold=0.08)) == \
+        "81aa33249e684e647c1d3bf748d79bddd1e4a750526a5a380b54c0005c3fca07"
 
 
 def test_default_cache_dir_follows_the_environment(monkeypatch, tmp_path):

@@ -1,9 +1,9 @@
 """CoACD convex decomposition with an on-disk cache (CoACD takes seconds to minutes a mesh).
 
-Cache: `<cache_dir>/<sha256>.npz` holding CoACD's raw output (`count`, `v0`, `f0`, ...), written atomically
-(temporary file + `os.replace`) and read with `allow_pickle=False`. The hash covers the welded float64 vertices,
-int64 faces, the CoACD parameters (`HullParams.coacd_key`) and `CACHE_VERSION`. Default directory:
-`$GAMMA_JAX_CACHE/coacd`, else `~/.cache/gamma_jax/coacd`.
+`CoacdParams` are CoACD's settings. Cache: `<cache_dir>/<sha256>.npz` holding CoACD's raw output (`count`, `v0`,
+`f0`, ...), written atomically (temporary file + `os.replace`) and read with `allow_pickle=False`. The hash covers the
+welded float64 vertices, int64 faces, the CoACD settings (`CoacdParams.cache_key`) and `CACHE_VERSION`. Default
+directory: `$GAMMA_JAX_CACHE/coacd`, else `~/.cache/gamma_jax/coacd`.
 """
 
 from __future__ import annotations
@@ -16,14 +16,27 @@ import tempfile
 import time
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from gamma_jax.objects.hulls import HullParams
-
 CACHE_VERSION = "gamma_jax-coacd-v1"
+
+
+@dataclasses.dataclass(frozen=True)
+class CoacdParams:
+    """CoACD's settings (`coacd.run_coacd`); each changes its output, so together they key the cache."""
+
+    threshold: float = 0.06
+    max_hulls: int = 16
+    preprocess: str = "auto"
+    preprocess_resolution: int = 50
+    resolution: int = 2000
+    mcts_iterations: int = 100
+    seed: int = 0
+
+    def cache_key(self) -> dict:
+        """The settings under the names the cache hash has always used (`coacd_<field>`): old caches stay valid."""
+        return {f"coacd_{name}": value for name, value in dataclasses.asdict(self).items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,10 +60,10 @@ def default_cache_dir() -> Path:
     return Path(root) / "coacd" if root else Path.home() / ".cache" / "gamma_jax" / "coacd"
 
 
-def mesh_hash(vertices: np.ndarray, faces: np.ndarray, params: HullParams) -> str:
+def mesh_hash(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams) -> str:
     digest = hashlib.sha256()
     digest.update(CACHE_VERSION.encode())
-    digest.update(json.dumps(params.coacd_key(), sort_keys=True).encode())
+    digest.update(json.dumps(params.cache_key(), sort_keys=True).encode())
     digest.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
     digest.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     return digest.hexdigest()
@@ -81,7 +94,7 @@ def _write_cache(path: Path, parts: list[tuple[np.ndarray, np.ndarray]]) -> None
         raise
 
 
-def coacd_decompose(vertices: np.ndarray, faces: np.ndarray, params: HullParams,
+def coacd_decompose(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams,
                     cache_dir: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]], HullStats]:
     """CoACD's convex parts of a welded mesh, from the on-disk cache when this exact input was seen before."""
     start = time.perf_counter()
@@ -93,11 +106,9 @@ def coacd_decompose(vertices: np.ndarray, faces: np.ndarray, params: HullParams,
 
     coacd.set_log_level("error")
     mesh = coacd.Mesh(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32))
-    result = coacd.run_coacd(mesh, threshold=params.coacd_threshold, max_convex_hull=params.coacd_max_hulls,
-                             preprocess_mode=params.coacd_preprocess,
-                             preprocess_resolution=params.coacd_preprocess_resolution,
-                             resolution=params.coacd_resolution, mcts_iterations=params.coacd_mcts_iterations,
-                             seed=params.coacd_seed)
+    result = coacd.run_coacd(mesh, threshold=params.threshold, max_convex_hull=params.max_hulls,
+                             preprocess_mode=params.preprocess, preprocess_resolution=params.preprocess_resolution,
+                             resolution=params.resolution, mcts_iterations=params.mcts_iterations, seed=params.seed)
     parts = [(np.asarray(v, np.float64), np.asarray(f, np.int64)) for v, f in result]
     _write_cache(path, parts)
     return parts, HullStats(coacd_runs=1, seconds=time.perf_counter() - start)

@@ -17,8 +17,8 @@ rounded or slightly dented pieces as one hull (error <= 4% of their size).
 Every hull is capped at `max_hull_vertices` (64, MJX's comfortable size) and at 20 corners a planar facet
 (hull_geometry.capped_hull); the converter also sets MuJoCo's `maxhullvert` as a second guard.
 Connected components of one piece stay separate hulls (never merged, never decomposed as a whole) unless a piece
-has more than `max_components` of them, in which case it is classified as one. CoACD runs and their on-disk cache
-are in hull_cache.py.
+has more than `max_components` of them, in which case it is classified as one. CoACD's settings (`CoacdParams`), its
+runs and their on-disk cache are in hull_cache.py.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from gamma_jax.objects.concavity import concavity
-from gamma_jax.objects.hull_cache import HullStats, coacd_decompose, default_cache_dir
+from gamma_jax.objects.hull_cache import CoacdParams, HullStats, coacd_decompose, default_cache_dir
 from gamma_jax.objects.hull_geometry import (MAX_HULL_VERTICES, Hull, capped_hull, extrude, principal_frame,
                                              split_components, weld)
 
@@ -46,17 +46,7 @@ class HullParams:
     min_thickness: float = 0.001
     max_hull_vertices: int = MAX_HULL_VERTICES
     max_components: int = 48
-    coacd_threshold: float = 0.06
-    coacd_max_hulls: int = 16
-    coacd_preprocess: str = "auto"
-    coacd_preprocess_resolution: int = 50
-    coacd_resolution: int = 2000
-    coacd_mcts_iterations: int = 100
-    coacd_seed: int = 0
-
-    def coacd_key(self) -> dict:
-        """The parameters that change CoACD's output (and so the cache key)."""
-        return {k: v for k, v in dataclasses.asdict(self).items() if k.startswith("coacd_")}
+    coacd: CoacdParams = CoacdParams()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +80,7 @@ def _component_hulls(vertices, faces, label, params, cache_dir, depth=0) -> Piec
             return PieceHulls((), (f"{label}: dropped, convex hull failed",), HullStats())
         return PieceHulls((hull,), (), HullStats())
     try:
-        parts, stats = coacd_decompose(vertices, faces, params, cache_dir)
+        parts, stats = coacd_decompose(vertices, faces, params.coacd, cache_dir)
     except (RuntimeError, ValueError) as error:
         hull = capped_hull(vertices, params.max_hull_vertices)
         return PieceHulls((hull,) if hull else (), (f"{label}: CoACD failed ({error}), kept the convex hull",),
