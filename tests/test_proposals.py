@@ -1,0 +1,302 @@
+"""Grasp and push proposals: checked against a synthetic bar handle in front of a panel (known geometry, known
+normals) and a rendered procedural cabinet, with an independent numpy model of the hand's boxes."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import numpy as np
+import pytest
+
+from gamma_jax.grasp import types as gt
+from gamma_jax.grasp.hand import hand_boxes, hand_coordinates, inside_hand, points_in_boxes
+from gamma_jax.grasp.normals import CloudError, estimate_normals
+from gamma_jax.grasp.plot import plot_proposals
+from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose, resolve_part_mask
+
+# one small config for every test (each config is one compiled program)
+CONFIG = ProposalConfig(num_grasps=96, grasp_candidates=2048, grasp_screened=256, screen_points=1024,
+                        num_pushes=16, push_candidates=64, point_bucket=1024, chunk=64)
+PANEL_Z = 0.6
+HANDLES = ((-0.05, 1), (0.1, 2))  # (x centre, label) of two vertical bars, 2 cm across, 1.5 cm deep, 3.5 cm proud
+
+
+def _box_faces(lo, hi):
+    """(centre, normal, (u axis, v axis), (u half, v half)) of the six faces of an axis-aligned box."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    faces = []
+    for axis in range(3):
+        u, v = [a for a in range(3) if a != axis]
+        for sign in (-1.0, 1.0):
+            normal = np.zeros(3)
+            normal[axis] = sign
+            faces.append((centre + half[axis] * normal, normal, (u, v), (half[u], half[v])))
+    return faces
+
+
+def _sample_face(rng, face, spacing):
+    centre, normal, (u, v), (hu, hv) = face
+    count = max(4, int(4 * hu * hv / spacing ** 2))
+    points = np.repeat(centre[None], count, 0)
+    points[:, u] += rng.uniform(-hu, hu, count)
+    points[:, v] += rng.uniform(-hv, hv, count)
+    return points, np.repeat(normal[None], count, 0)
+
+
+def _hits_box(points, lo, hi):
+    """Does the segment from the camera (origin) to each point pass through the box (slab test)?"""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0, t1 = lo / points, hi / points
+    near = np.nanmax(np.minimum(t0, t1), axis=1)
+    far = np.nanmin(np.maximum(t0, t1), axis=1)
+    return (near <= far) & (far > 0) & (near < 1 - 1e-6)
+
+
+def handle_scene(complete: bool = False, seed: int = 0):
+    """Points, true outward normals and labels (0 panel, 1 and 2 the handles) in the camera frame (camera at the
+    origin looking along +z). `complete`: every face of the handles, else only what the camera sees."""
+    rng = np.random.default_rng(seed)
+    boxes = [(np.array([x - 0.01, -0.075, PANEL_Z - 0.05]), np.array([x + 0.01, 0.075, PANEL_Z - 0.035]), label)
+             for x, label in HANDLES]
+    points, normals, labels = [], [], []
+    panel, panel_n = _sample_face(rng, (np.array([0.0, 0, PANEL_Z]), np.array([0, 0, -1.0]), (0, 1), (0.2, 0.2)),
+                                  0.005)
+    shadow = np.zeros(len(panel), bool)
+    for lo, hi, _ in boxes:
+        shadow |= _hits_box(panel, lo, hi)
+    points.append(panel[~shadow]), normals.append(panel_n[~shadow]), labels.append(np.zeros((~shadow).sum(), int))
+    for lo, hi, label in boxes:
+        for face in _box_faces(lo, hi):
+            p, n = _sample_face(rng, face, 0.0025)
+            keep = np.ones(len(p), bool) if complete else np.sum(n * -p, axis=1) > 0
+            points.append(p[keep]), normals.append(n[keep]), labels.append(np.full(keep.sum(), label))
+    return np.concatenate(points), np.concatenate(normals), np.concatenate(labels)
+
+
+def _inside_hand_numpy(local, opening, depth, config):
+    """Independent box model: fingers at |x| in [opening/2, opening/2 + thickness], |y| <= pad/2, z in
+    [depth - length, depth]; palm |x| <= palm_width/2, |y| <= palm_depth/2, z in [depth - length - palm_h, ...]."""
+    x, y, z = local[..., 0], local[..., 1], local[..., 2]
+    finger = ((np.abs(x) >= opening / 2) & (np.abs(x) <= opening / 2 + config.finger_thickness)
+              & (np.abs(y) <= config.pad_width / 2) & (z >= depth - config.finger_length) & (z <= depth))
+    palm = ((np.abs(x) <= config.palm_width / 2) & (np.abs(y) <= config.palm_depth / 2)
+            & (z <= depth - config.finger_length) & (z >= depth - config.finger_length - config.palm_height))
+    return finger | palm
+
+
+def _valid(proposals, kind):
+    mask = np.asarray(proposals.valid) & (np.asarray(proposals.kind) == int(kind))
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[mask], proposals)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return handle_scene()
+
+
+@pytest.fixture(scope="module")
+def proposals(scene):
+    points, _, labels = scene
+    return propose(jax.random.key(0), points, CONFIG, part=1, labels=labels)
+
+
+def test_grasps_are_antipodal_at_the_seen_contact_and_fit_the_hand(scene, proposals):
+    points, true_normals, labels = scene
+    grasps = _valid(proposals, gt.ProposalKind.GRASP)
+    assert len(grasps.width) >= 20
+    assert np.all(grasps.width >= CONFIG.min_width) and np.all(grasps.width <= CONFIG.max_opening)
+    rotation = grasps.rotation
+    np.testing.assert_allclose(np.einsum("kji,kjl->kil", rotation, rotation), np.broadcast_to(np.eye(3), rotation.shape),
+                               atol=1e-5)
+    np.testing.assert_allclose(np.linalg.det(rotation), 1.0, atol=1e-5)
+    closing = rotation[:, :, 0]
+    estimated, _ = estimate_normals(points, CONFIG.normal_neighbours)
+    near = grasps.contact_index[:, 0]
+    np.testing.assert_allclose(grasps.alignment[:, 0], -np.sum(estimated[near] * closing, 1), atol=1e-5)
+    assert np.all(grasps.alignment[:, 0] >= CONFIG.cone_cosine - 1e-5)
+    # against the true faces (PCA blurs box edges: allow a few degrees on most, all within twice the cone)
+    true_cos = -np.sum(true_normals[near] * closing, 1)
+    assert np.mean(true_cos >= math.cos(math.atan(CONFIG.friction) + math.radians(5))) >= 0.8
+    # contacts are cloud points; the width is the far pad's reach along the closing axis, the far contact the
+    # best-facing point of the far pad's patch (within `clearance` of it); the centre halfway
+    np.testing.assert_allclose(grasps.contacts, points[grasps.contact_index], atol=1e-6)
+    along = np.sum((grasps.contacts[:, 1] - grasps.contacts[:, 0]) * closing, 1)
+    assert np.all(along <= grasps.width + 1e-6) and np.all(along >= grasps.width - CONFIG.clearance - 1e-6)
+    np.testing.assert_allclose(grasps.position, grasps.contacts[:, 0] + grasps.width[:, None] / 2 * closing, atol=1e-5)
+    # the approach is perpendicular to the closing axis and comes from the camera side (the view ray projected off
+    # the closing axis, turned by at most 60 deg; any perpendicular when the view ray is within 11.5 deg of it)
+    approach = rotation[:, :, 2]
+    assert np.all(np.abs(np.sum(approach * closing, 1)) < 1e-5)
+    view = grasps.contacts[:, 0] / np.linalg.norm(grasps.contacts[:, 0], axis=1, keepdims=True)
+    assert np.all(np.sum(approach * view, 1) >= -0.2)
+    assert np.mean(np.sum(approach * view, 1) > 0.1) >= 0.9
+
+
+def test_grasps_are_collision_free_and_close_on_the_part_only(scene, proposals):
+    points, _, labels = scene
+    grasps = _valid(proposals, gt.ProposalKind.GRASP)
+    for k in range(len(grasps.width)):
+        local = (points - grasps.position[k]) @ grasps.rotation[k]
+        assert not np.any(_inside_hand_numpy(local, CONFIG.max_opening, grasps.depth[k], CONFIG)), k
+        between = ((np.abs(local[:, 0]) < CONFIG.max_opening / 2) & (np.abs(local[:, 1]) <= CONFIG.pad_width / 2)
+                   & (local[:, 2] <= grasps.depth[k]) & (local[:, 2] >= grasps.depth[k] - CONFIG.finger_length))
+        assert between.sum() >= 2 and np.all(labels[between] == 1), k
+        # the far contact is the last point the far pad meets: nothing of the part beyond it between the pads
+        assert np.all(local[between, 0] <= grasps.width[k] / 2 + CONFIG.clearance + 1e-6)
+
+
+def test_contacts_lie_on_the_requested_part(scene, proposals):
+    points, _, labels = scene
+    valid = np.asarray(proposals.valid)
+    assert np.all(labels[np.asarray(proposals.contact_index)[valid]] == 1)
+    other = propose(jax.random.key(0), points, CONFIG, part=labels == 2)
+    assert np.all(labels[np.asarray(other.contact_index)[np.asarray(other.valid)]] == 2)
+    indices = propose(jax.random.key(0), points, CONFIG, part=np.flatnonzero(labels == 1))
+    np.testing.assert_array_equal(np.asarray(indices.contact_index), np.asarray(proposals.contact_index))
+
+
+def test_the_panel_rules_out_deep_grasps(scene, proposals):
+    """Fingertips reaching past the panel (3.5 cm behind the bar) would hit it: no valid grasp straddling the bar
+    from the front reaches through the panel, and the sampler did try such depths."""
+    grasps = _valid(proposals, gt.ProposalKind.GRASP)
+    tips_z = (grasps.position + grasps.depth[:, None] * grasps.rotation[:, :, 2])[:, 2]
+    assert np.all(tips_z < PANEL_Z - CONFIG.collision_margin + 1e-6)
+
+
+def test_pushes_touch_the_part_along_the_inward_normal(scene, proposals):
+    points, _, labels = scene
+    pushes = _valid(proposals, gt.ProposalKind.PUSH)
+    assert len(pushes.width) >= 8
+    estimated, _ = estimate_normals(points, CONFIG.normal_neighbours)
+    index = pushes.contact_index[:, 0]
+    assert np.all(labels[index] == 1)
+    np.testing.assert_allclose(pushes.position, points[index], atol=1e-6)
+    np.testing.assert_allclose(np.sum(pushes.rotation[:, :, 2] * -estimated[index], 1), 1.0, atol=1e-5)
+    assert np.all(pushes.width == 0) and np.all(pushes.depth == 0)
+    for k in range(len(index)):
+        local = (points - pushes.position[k]) @ pushes.rotation[k]
+        assert not np.any(_inside_hand_numpy(local, 0.0, -CONFIG.push_standoff, CONFIG)), k
+
+
+def test_sampling_is_deterministic_for_a_key(scene, proposals):
+    points, _, labels = scene
+    again = propose(jax.random.key(0), points, CONFIG, part=1, labels=labels)
+    for a, b in zip(jax.tree_util.tree_leaves(proposals), jax.tree_util.tree_leaves(again)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    other = propose(jax.random.key(1), points, CONFIG, part=1, labels=labels)
+    assert not np.array_equal(np.asarray(other.contact_index), np.asarray(proposals.contact_index))
+
+
+def test_strict_mode_on_a_complete_cloud_is_antipodal_at_both_contacts():
+    points, normals, labels = handle_scene(complete=True)
+    config = dataclasses.replace(CONFIG, strict_antipodal=True, num_pushes=0)
+    grasps = _valid(propose(jax.random.key(2), points, config, part=1, labels=labels, normals=normals),
+                    gt.ProposalKind.GRASP)
+    assert len(grasps.width) >= 10
+    closing = grasps.rotation[:, :, 0]
+    near, far = grasps.contact_index[:, 0], grasps.contact_index[:, 1]
+    assert np.all(-np.sum(normals[near] * closing, 1) >= config.cone_cosine - 1e-5)
+    assert np.all(np.sum(normals[far] * closing, 1) >= config.cone_cosine - 1e-5)
+    # across the 2 cm x 1.5 cm section of the bar (never along its 15 cm): at most 2 cm / cos(a) + 1.5 cm tan(a) for a
+    # closing axis tilted by a = atan(mu) from a face normal
+    alpha = math.atan(config.friction)
+    assert np.all(grasps.width >= 0.015 - config.clearance)
+    assert np.all(grasps.width <= 0.02 / math.cos(alpha) + 0.015 * math.tan(alpha) + 1e-6)
+
+
+def test_the_fused_box_test_matches_the_general_one():
+    rng = np.random.default_rng(3)
+    local = rng.uniform(-0.15, 0.15, size=(4, 3000, 3))
+    depth = np.array([0.0, 0.01, 0.03, -0.005])
+    for opening in (0.0, 0.08):
+        centres, halves = hand_boxes(CONFIG, opening, depth, 0.05)
+        general = np.asarray(points_in_boxes(local, centres, halves, 0.002))
+        fused = np.asarray(inside_hand(local[..., 0], local[..., 1], local[..., 2], opening, depth[:, None], 0.05,
+                                       CONFIG, 0.002))
+        np.testing.assert_array_equal(general, fused)
+        unswept = np.asarray(points_in_boxes(local, *hand_boxes(CONFIG, opening, depth), 0.0))
+        np.testing.assert_array_equal(unswept, _inside_hand_numpy(local, opening, depth[:, None], CONFIG))
+    frames = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(2)])
+    origins = rng.normal(size=(2, 3))
+    x, y, z = hand_coordinates(local[0], origins, frames)
+    np.testing.assert_allclose(np.stack([x, y, z], -1), np.einsum("cnd,cdk->cnk", local[0][None] - origins[:, None],
+                                                                  frames), atol=1e-5)
+
+
+def test_transform_and_top_k(proposals):
+    rng = np.random.default_rng(4)
+    rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    rotation *= np.sign(np.linalg.det(rotation))
+    translation = rng.normal(size=3)
+    world = gt.transform(proposals, rotation, translation)
+    np.testing.assert_allclose(world.contacts, np.asarray(proposals.contacts) @ rotation.T + translation, atol=1e-5)
+    np.testing.assert_allclose(world.approach, np.asarray(proposals.approach) @ rotation.T, atol=1e-5)
+    back = gt.transform(world, rotation.T, -rotation.T @ translation)
+    np.testing.assert_allclose(back.position, proposals.position, atol=1e-5)
+    np.testing.assert_allclose(back.rotation, proposals.rotation, atol=1e-5)
+    np.testing.assert_array_equal(world.width, proposals.width)
+    scores = rng.uniform(size=proposals.num)
+    best, index = gt.top_k(proposals, scores, 5)
+    valid = np.asarray(proposals.valid)
+    expected = np.argsort(-np.where(valid, scores, -np.inf))[:5]
+    np.testing.assert_array_equal(np.asarray(index), expected)
+    assert np.all(np.asarray(best.valid))
+    np.testing.assert_array_equal(np.asarray(best.position), np.asarray(proposals.position)[expected])
+    with pytest.raises(ValueError, match="one score per proposal"):
+        gt.top_k(proposals, scores[:3], 2)
+
+
+def test_normals_of_a_plane_and_a_sphere():
+    rng = np.random.default_rng(5)
+    normal = np.array([0.3, -0.2, -1.0]) / np.linalg.norm([0.3, -0.2, -1.0])
+    basis = np.linalg.svd(normal[None])[2][1:]
+    plane = np.array([0.1, 0.0, 1.0]) + rng.uniform(-0.3, 0.3, size=(2000, 2)) @ basis
+    estimated, variation = estimate_normals(plane)
+    assert np.degrees(np.arccos(np.clip(estimated @ normal, -1, 1))).max() < 1.0  # toward the camera: normal . -p > 0
+    assert variation.max() < 1e-6
+    centre, radius = np.array([0.0, 0.0, 1.0]), 0.2
+    direction = rng.normal(size=(6000, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    direction = direction[direction[:, 2] < -0.2]  # the visible cap
+    estimated, _ = estimate_normals(centre + radius * direction)
+    angle = np.degrees(np.arccos(np.clip(np.sum(estimated * direction, 1), -1, 1)))
+    interior = direction[:, 2] < -0.3  # away from the cap's rim, where neighbourhoods are one-sided
+    assert np.median(angle) < 1.5 and angle[interior].max() < 4.0 and angle.max() < 6.0
+    flipped, _ = estimate_normals(plane, viewpoint=(0.0, 0.0, 3.0))  # a viewpoint behind the plane
+    assert np.all(flipped @ normal < 0)
+
+
+def test_bad_inputs_give_one_clear_error_each(scene):
+    points, _, labels = scene
+    with pytest.raises(ProposalError, match="selects no points"):
+        propose(jax.random.key(0), points, CONFIG, part=np.zeros(len(points), bool))
+    with pytest.raises(ProposalError, match="selects no points"):
+        propose(jax.random.key(0), points, CONFIG, part=7, labels=labels)
+    bad = points.copy()
+    bad[5, 1] = np.nan
+    with pytest.raises(CloudError, match="NaN or inf.*index 5"):
+        propose(jax.random.key(0), bad, CONFIG)
+    bad[5, 1] = np.inf
+    with pytest.raises(CloudError, match="NaN or inf"):
+        estimate_normals(bad)
+    for width in (0.0, -0.08):
+        with pytest.raises(ValueError, match="max_opening must be positive"):
+            ProposalConfig(max_opening=width)
+    with pytest.raises(ValueError, match="pad_width must be positive"):
+        ProposalConfig(pad_width=0.0)
+    with pytest.raises(CloudError, match="at least k=16 points"):
+        propose(jax.random.key(0), points[:10], CONFIG)
+    with pytest.raises(ProposalError, match="needs per-point labels"):
+        resolve_part_mask(len(points), 1)
+    with pytest.raises(ProposalError, match="shape"):
+        resolve_part_mask(len(points), np.ones(3, bool))
+
+
+def test_plot_writes_a_png(tmp_path, scene, proposals):
+    points, _, labels = scene
+    scores = np.asarray(proposals.alignment).min(1)
+    path = plot_proposals(tmp_path / "proposals.png", points, proposals, scores, part=labels == 1, hand=CONFIG)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20000
