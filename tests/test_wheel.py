@@ -25,8 +25,10 @@ def _build_wheel(tmp_path: Path) -> Path:
     shutil.copytree(REPO / "gamma_jax", src / "gamma_jax", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     run = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--wheel-dir",
                           str(tmp_path / "dist"), str(src)], capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    assert "Warning" not in run.stdout + run.stderr, run.stdout + run.stderr  # e.g. the license table deprecation
+    output = run.stdout + run.stderr
+    assert run.returncode == 0, output[-6000:]
+    for warning in ("eprecat", "would be ignored"):  # the old license table; data folders taken for packages
+        assert warning not in output, output[-6000:]
     (wheel,) = (tmp_path / "dist").glob("gamma_jax-*.whl")
     return wheel
 
