@@ -400,7 +400,8 @@ def test_obj_write_read_is_exact(tmp_path):
     rng = np.random.default_rng(3)
     vertices = rng.normal(size=(30, 3)) * 1e3
     faces = np.stack([rng.permutation(30)[:3] for _ in range(40)])
-    mesh = obj_io.read_obj(obj_io.write_obj(tmp_path / "m.obj", vertices, faces))
+    (tmp_path / "m.obj").write_text(obj_io.obj_text(vertices, faces), encoding="utf-8")
+    mesh = obj_io.read_obj(tmp_path / "m.obj")
     np.testing.assert_array_equal(mesh.vertices[mesh.faces], vertices[faces])
 
 

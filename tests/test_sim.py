@@ -15,7 +15,7 @@ from gamma_jax import kinematics
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, pose_from
 from gamma_jax.sim import camera as cam
-from gamma_jax.sim.polytope import PolytopeError, polytope_table, raycast_polytopes
+from gamma_jax.sim.polytope import PolytopeError, polytope_caster, polytope_table, raycast_chunked
 from gamma_jax.sim.raycast import raycast_native
 from gamma_jax.sim.render import RenderConfig, RenderError, make_native_renderer, make_renderer, render_clouds
 from gamma_jax.sim.scene import OBJECT_GROUPS, SceneError, build_scene, check_states, sample_states
@@ -182,8 +182,8 @@ def test_polytope_caster_matches_native_rays_exactly(scene):
     table = polytope_table(model, geoms, num_geoms=len(geoms) + 5, num_planes=12)  # padding must not matter
     pos = np.concatenate([data.geom_xpos[geoms], np.zeros((5, 3))])
     rot = np.concatenate([data.geom_xmat[geoms].reshape(-1, 3, 3), np.tile(np.eye(3), (5, 1, 1))])
-    dist_p, geom_p = raycast_polytopes(table, jnp.asarray(pos, jnp.float32), jnp.asarray(rot, jnp.float32),
-                                       camera.position, directions, chunk=1000)
+    cast = polytope_caster(table, jnp.asarray(pos, jnp.float32), jnp.asarray(rot, jnp.float32), camera.position)
+    dist_p, geom_p = raycast_chunked(cast, directions, chunk=1000)
     dist_p, geom_p = np.asarray(dist_p), np.asarray(geom_p)
     assert (geom_n >= 0).sum() > 1000
     assert np.mean((geom_n >= 0) == (geom_p >= 0)) > 0.999

@@ -28,10 +28,6 @@ def normalize_points(points, centre, scale):
     return (points - centre[..., None, :]) / scale[..., None, None]
 
 
-def denormalize_points(points, centre, scale):
-    return points * scale[..., None, None] + centre[..., None, :]
-
-
 def normalize_lengths(vectors, scale):
     """Offsets / projection vectors (..., N, 3) into the normalised frame."""
     return vectors / scale[..., None, None]

@@ -274,10 +274,3 @@ def obj_text(vertices: np.ndarray, faces: np.ndarray, comment: str = "") -> str:
     lines += [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in vertices.tolist()]
     lines += [f"f {a} {b} {c}" for a, b, c in (faces + 1).tolist()]
     return "\n".join(lines) + "\n"
-
-
-def write_obj(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, comment: str = "") -> Path:
-    """Write a triangle mesh as OBJ (no materials, no normals) and return the path."""
-    path = Path(path)
-    path.write_text(obj_text(vertices, faces, comment), encoding="utf-8")
-    return path

@@ -138,13 +138,6 @@ def raycast_chunked(cast, directions: jax.Array, *, chunk: int = 8192) -> tuple[
     return dist.reshape(-1)[:rays], geom.reshape(-1)[:rays]
 
 
-def raycast_polytopes(table: PolytopeTable, geom_pos: jax.Array, geom_rot: jax.Array, origin: jax.Array,
-                      directions: jax.Array, *, chunk: int = 8192) -> tuple[jax.Array, jax.Array]:
-    """Cast every ray of `directions` (R, 3) from `origin` (3,) (see `polytope_caster`).
-    Returns (R,) distance (-1 miss) and the table's geom id (-1 miss)."""
-    return raycast_chunked(polytope_caster(table, geom_pos, geom_rot, origin), directions, chunk=chunk)
-
-
 def raycast_until_enough(cast, directions: jax.Array, order: jax.Array, is_hit, enough: int, *,
                          chunk: int = 8192) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Cast rays in the given `order`, `chunk` at a time, and stop once `enough` of them hit (`is_hit(dist, geom)`).

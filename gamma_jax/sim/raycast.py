@@ -65,9 +65,3 @@ def raycast_native(
     )
     dist = np.where(geom < 0, -1.0, dist)
     return dist, geom
-
-
-def hit_points(origin, directions, dist):
-    """World points of the hits (misses come back as the origin; mask them with `dist >= 0`)."""
-    xp = jnp if isinstance(dist, jax.Array) else np
-    return origin + xp.maximum(dist, 0.0)[:, None] * directions
