@@ -103,11 +103,12 @@ def _sample_indices(steps: int, horizon: int) -> np.ndarray:
     return np.maximum(np.round(np.arange(1, horizon + 1) * steps / horizon).astype(int) - 1, 0)
 
 
-def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, joints: JointEstimate,
+def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
             positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
             goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
             timing: primitives.Timing = primitives.Timing()) -> Execution:
-    """Run B trials of movable part `part` from `object_qpos` (B, nq).
+    """Run B trials of movable part `part` (an index, or (B,) indices: scene.part_links order) from `object_qpos`
+    (B, nq).
 
     `joints`: the batch's initial psi (world frame); `positions`/`rotations`/`widths`: the chosen grasp (grasp
     centre, or contact point for push) per trial; `push` (B,) bool; `goals` (B,) the goal displacement under psi
@@ -116,6 +117,8 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, jo
     positions, rotations = np.asarray(positions, np.float64), np.asarray(rotations, np.float64)
     push = np.asarray(push, bool)
     batch = len(positions)
+    part = np.broadcast_to(np.asarray(part, np.int64), (batch,))
+    rows = np.arange(batch)
     depth = config.push_depth
     contact = jax.vmap(lambda p, r, w, is_push: jnp.where(
         is_push, push_contact_controls(p, r, gscene, depth, timing),
@@ -128,7 +131,7 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, jo
     qpos, qvel = initial_state(gscene, start, object_qpos=object_qpos)
     traj = engine(qpos, qvel, np.asarray(contact))
     qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
-    values = [np.asarray(traj.part_values)[:, :, part]]
+    values = [np.asarray(traj.part_values)[rows, :, part]]
     opening_after_contact = np.asarray(traj.opening)[:, -1]
     control_steps = contact.shape[1]
     offset = np.where(push, tip_offset(gscene) - depth, 0.0)  # TCP -> grasp point along the approach
@@ -175,7 +178,7 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part: int, jo
         traj = engine(qpos, qvel, np.asarray(ctrl))
         qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
         control_steps += steps
-        values.append(np.asarray(traj.part_values)[:, :, part])
+        values.append(np.asarray(traj.part_values)[rows, :, part])
         index = _sample_indices(steps, config.horizon)
         seg_points = grasp_point(np.asarray(traj.grasp_pos)[:, index], np.asarray(traj.grasp_quat)[:, index])
         actual.append(seg_points)

@@ -1,0 +1,229 @@
+"""The manipulation benchmark: the whole of GAMMA per trial, on any objects, in the paper's four tasks.
+
+Per trial (`manip.tasks` protocol): draw the part, Delta and the initial state; render one partial cloud there; the
+articulation network + clustering estimate the parts; the estimated part that overlaps the target part most is the
+one manipulated (none overlapping: the trial fails, a modeling failure); proposals on it (grasps for pull, pushes
+for push) are ranked (`grasp.affordance`) and the best is executed with the receding-horizon loop
+(`manip.execute`), then the protocol's outcomes are measured on the true joint value.
+Variants: `full` (scorer + adaptation), `no-affordance` (a random proposal), `no-adaptation` (open loop from the
+first estimate), `oracle` (the true joint and the true part's points, adaptation off).
+Trials of one object and one variant run as one batch on the rollout engine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+
+from gamma_jax import kinematics
+from gamma_jax.grasp import affordance
+from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose
+from gamma_jax.grasp.types import ProposalKind, take
+from gamma_jax.manip.execute import ExecuteConfig, execute, tip_offset
+from gamma_jax.manip.tasks import Task, outcome, sample_trial
+from gamma_jax.manip.types import JointEstimate, stack
+from gamma_jax.sim.gripper import GripperScene
+from gamma_jax.types import JointType
+
+VARIANTS = ("full", "no-affordance", "no-adaptation", "oracle")
+
+
+@dataclasses.dataclass(frozen=True)
+class ManipBenchConfig:
+    trials: int = 5  # per task and object (the paper's count)
+    min_iou: float = 0.3  # the estimated part must overlap the target part this much
+    proposal: ProposalConfig = ProposalConfig(num_grasps=128, grasp_candidates=1024, num_pushes=64,
+                                              push_candidates=256)
+    execute: ExecuteConfig = ExecuteConfig()
+
+    @classmethod
+    def cpu(cls) -> "ManipBenchConfig":
+        return cls()
+
+    @classmethod
+    def gpu(cls) -> "ManipBenchConfig":
+        return cls()
+
+
+def _to_world(rotation_wc, position_w, point=None, vector=None):
+    if point is not None:
+        return np.asarray(point, np.float64) @ rotation_wc.T + position_w
+    return np.asarray(vector, np.float64) @ rotation_wc.T
+
+
+def axis_error_deg(axis, true_axis) -> float:
+    return float(kinematics.axis_angle_error_deg(np.asarray(axis, np.float32), np.asarray(true_axis, np.float32)))
+
+
+def origin_error(axis, origin, true_axis, true_origin) -> float:
+    """Distance between the two axis lines (object units)."""
+    return float(kinematics.line_distance(np.asarray(origin, np.float32), np.asarray(axis, np.float32),
+                                          np.asarray(true_origin, np.float32), np.asarray(true_axis, np.float32)))
+
+
+def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, render_config, key, variant: str,
+                  config: ManipBenchConfig, rng: np.random.Generator, infer_config=None) -> dict:
+    """Render, estimate, propose and choose for one drawn trial: everything `execute` needs, or a failure reason."""
+    from gamma_jax.data.generate import render_scene
+    from gamma_jax.eval.metrics import iou_matrix
+    from gamma_jax.infer import InferConfig, estimate_articulation
+
+    arrays = render_scene(gscene.scene, key, 1, 1, render_config, joint_states=setup.object_qpos[None])
+    points = np.asarray(arrays["points"][0], np.float32)
+    rotation_wc, position_w = arrays["camera_rotation"][0], arrays["camera_position"][0]
+    true_axis, true_origin = arrays["part_axis_world"][0][setup.part], arrays["part_origin_world"][0][setup.part]
+    record = {"task": task.name, "part": setup.part, "delta": setup.delta, "start": setup.start, "goal": setup.goal,
+              "true_axis": true_axis, "true_origin": true_origin}
+    target = np.asarray(arrays["instance"][0]) == setup.part + 1
+    if target.sum() < 20:
+        return {**record, "failure": "target part not visible"}
+    up = rotation_wc[2]
+    outputs = predictor(points, up=up)
+    estimate = estimate_articulation(points, outputs, config=infer_config or InferConfig())
+    if variant == "oracle":
+        from gamma_jax.infer.estimate import PartEstimate
+
+        part = PartEstimate(joint_type=int(task.joint_type), axis=rotation_wc.T @ true_axis,
+                            origin=rotation_wc.T @ (true_origin - position_w), point_indices=np.nonzero(target)[0],
+                            confidence=1.0, type_vote=1.0,
+                            feature=np.asarray(outputs.point_features)[target].mean(axis=0))
+    else:
+        if estimate.is_empty:
+            return {**record, "failure": f"no part estimated ({estimate.message})"}
+        iou = iou_matrix(estimate.part_masks(), target[None])[:, 0]
+        best = int(np.argmax(iou))
+        if iou[best] < config.min_iou:
+            return {**record, "failure": f"no estimated part overlaps the target (best IoU {iou[best]:.2f})"}
+        part = estimate.parts[best]
+    axis_w = _to_world(rotation_wc, position_w, vector=part.axis)
+    origin_w = _to_world(rotation_wc, position_w, point=part.origin)
+    try:
+        proposals = propose(key, points, config.proposal, part=part.point_indices)
+    except ProposalError as error:
+        return {**record, "failure": f"no proposals ({error})"}
+    kind = ProposalKind.GRASP if task.needs_grasp else ProposalKind.PUSH
+    valid = np.asarray(proposals.valid) & (np.asarray(proposals.kind) == kind)
+    if variant == "no-affordance":
+        scores = None
+    elif task.needs_grasp:
+        scores = affordance.grasp_scores(scorer, points, outputs, part, proposals, up,
+                                         predictor.net_config.input_frame) if scorer is not None else None
+    else:
+        scores = affordance.push_prior(proposals, part.joint_type, part.axis, part.origin, task.direction)
+    index = affordance.choose(scores, valid, rng)
+    if index is None:
+        return {**record, "failure": "no valid proposal"}
+    chosen = take(proposals, np.array([index]))
+    rotation = rotation_wc @ np.asarray(chosen.rotation[0], np.float64)
+    if task.needs_grasp:
+        tip = _to_world(rotation_wc, position_w, point=np.asarray(chosen.fingertip[0]))
+        position = tip - tip_offset(gscene) * rotation[:, 2]
+    else:
+        position = _to_world(rotation_wc, position_w, point=np.asarray(chosen.position[0]))
+    goal = task.direction * setup.delta
+    if int(part.joint_type) != int(task.joint_type):  # carry Delta across the type mismatch through a lever arm
+        part_points = _to_world(rotation_wc, position_w, point=points[part.point_indices])
+        lever = float(np.max(np.linalg.norm(part_points - position, axis=1)))
+        goal = goal * lever if int(part.joint_type) == JointType.PRISMATIC else goal / max(lever, 1e-3)
+    return {**record, "failure": "", "object_qpos": setup.object_qpos, "joint_type": int(part.joint_type),
+            "axis": axis_w, "origin": origin_w, "position": position, "rotation": rotation,
+            "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
+            "score": None if scores is None else float(np.asarray(scores)[index])}
+
+
+def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, tasks, variant: str,
+               config: ManipBenchConfig, seed: int, diagonal: float, category: str, infer_config=None) -> dict:
+    """Every trial of every task on one object: {"trials": [records], "absent": [task names], "steps": int}."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}: expected one of {VARIANTS}")
+    rng = np.random.default_rng(seed)
+    scene, model = gscene.scene, gscene.model
+    adr = model.jnt_qposadr[scene.part_joints]
+    prepared, absent = [], []
+    for t, task in enumerate(tasks):
+        for trial in range(config.trials):
+            setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
+                                 diagonal)
+            if setup is None:
+                absent.append(task.name)
+                break
+            key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
+            prepared.append((setup, prepare_trial(task, setup, gscene, predictor, scorer, render_config, key,
+                                                  variant, config, rng, infer_config)))
+    runnable = [(s, r) for s, r in prepared if not r["failure"]]
+    steps = 0
+    if runnable:
+        joints = stack([JointEstimate.create(r["joint_type"], r["axis"], r["origin"]) for _, r in runnable])
+        done = execute(gscene, engine, np.stack([r["object_qpos"] for _, r in runnable]),
+                       np.array([r["part"] for _, r in runnable]), joints,
+                       np.stack([r["position"] for _, r in runnable]), np.stack([r["rotation"] for _, r in runnable]),
+                       np.array([r["width"] for _, r in runnable]), np.array([r["push"] for _, r in runnable]),
+                       np.array([r["goal_psi"] for _, r in runnable]), config.execute,
+                       adaptive=variant in ("full", "no-affordance"))
+        steps = done.physics_steps * len(runnable)
+        for b, (setup, record) in enumerate(runnable):
+            result = outcome(float(done.final_values[b]), setup)
+            first, last = done.joints[0], done.joints[-1]
+            record.update(success=result.success, moved=result.moved, normalised_distance=result.normalised_distance,
+                          final=float(done.final_values[b]),
+                          axis_err_before=axis_error_deg(first.axis[b], record["true_axis"]),
+                          axis_err_after=axis_error_deg(last.axis[b], record["true_axis"]),
+                          origin_err_before=origin_error(first.axis[b], first.origin[b], record["true_axis"],
+                                                         record["true_origin"]) * 2.0 / diagonal * 100.0,
+                          origin_err_after=origin_error(last.axis[b], last.origin[b], record["true_axis"],
+                                                        record["true_origin"]) * 2.0 / diagonal * 100.0,
+                          revolute=int(setup.task.joint_type) == JointType.REVOLUTE)
+    trials = []
+    for setup, record in prepared:
+        if record["failure"]:
+            record.update(success=False, moved=False, normalised_distance=1.0)
+        trials.append({k: _plain(v) for k, v in record.items() if k not in ("object_qpos",)}
+                      | {"category": category})
+    return {"trials": trials, "absent": sorted(set(absent)), "steps": steps}
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def summarise(trials: list[dict], tasks) -> dict:
+    """Per task and per category: success / moved rates (percent), mean normalised distance, trial count; the
+    refit's axis and origin errors before and after (trials that ran). Tasks without trials are left out."""
+    def rates(rows):
+        return {"success_rate": 100.0 * float(np.mean([r["success"] for r in rows])),
+                "moved_rate": 100.0 * float(np.mean([r["moved"] for r in rows])),
+                "normalised_distance": float(np.mean([min(r["normalised_distance"], 10.0) for r in rows])),
+                "n_trials": len(rows)}
+
+    per_task = {t.name: rates([r for r in trials if r["task"] == t.name]) for t in tasks
+                if any(r["task"] == t.name for r in trials)}
+    per_category = {}
+    for category in sorted({r["category"] for r in trials}):
+        rows = [r for r in trials if r["category"] == category]
+        per_category[category] = {t: rates([r for r in rows if r["task"] == t]) for t in per_task
+                                  if any(r["task"] == t for r in rows)}
+    ran = [r for r in trials if "axis_err_before" in r]
+    revolute = [r for r in ran if r.get("revolute")]
+    refit = {"axis_err_deg_before": float(np.mean([r["axis_err_before"] for r in ran])) if ran else None,
+             "axis_err_deg_after": float(np.mean([r["axis_err_after"] for r in ran])) if ran else None,
+             "origin_err_norm_before": float(np.mean([r["origin_err_before"] for r in revolute])) if revolute else None,
+             "origin_err_norm_after": float(np.mean([r["origin_err_after"] for r in revolute])) if revolute else None,
+             "n_trials": len(ran)}
+    failures = {}
+    for r in trials:
+        if r.get("failure"):
+            reason = r["failure"].split(" (")[0]
+            failures[reason] = failures.get(reason, 0) + 1
+    return {"per_task": per_task, "per_category": per_category, "refit": refit, "failures": failures}
+
+
+def trials_per_minute(num_trials: int, seconds: float) -> float:
+    return 60.0 * num_trials / max(seconds, 1e-9)
+
+
