@@ -174,5 +174,5 @@ def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points
     core = model.core_sample_indices_
     if len(core) == 0:
         return np.full(count, -1, np.int64)
-    distance, nearest = cKDTree(features[subset][core]).query(features, k=1)  # 3x faster than sklearn's here
+    distance, nearest = cKDTree(features[subset][core]).query(features, k=1)  # faster than sklearn's here
     return np.where(distance <= eps, model.labels_[core][nearest], -1)

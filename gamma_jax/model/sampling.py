@@ -190,8 +190,8 @@ def ball_query(points, centres, radii, num_samples, *, max_pairs: int = DEFAULT_
     tuple of (B, S, num_samples[i]) int32 (a single array for scalar arguments). One distance computation serves
     every radius; memory is bounded by `max_pairs` (B * chunk * N). `method` "top_k" takes the k largest of the
     keys `N - j` of points within the radius; "cumsum" binary-searches a running count of hits; same indices.
-    "auto" takes cumsum on GPU (H200, B = 16, N = 10000, 1024 centres: 3.8 ms against 28.5 ms for top_k) and top_k
-    elsewhere (about 2x faster than cumsum on CPU).
+    "auto" takes cumsum on GPU and top_k elsewhere, the faster of the two on each (timings in
+    experiments/results/bench_model_h200.md and bench_model_h100.md).
     """
     if method == "auto":
         method = "cumsum" if jax.default_backend() == "gpu" else "top_k"

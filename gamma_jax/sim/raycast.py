@@ -3,7 +3,8 @@
 - `raycast_mjx`: `mjx.ray` vmapped over rays in bounded chunks (`jax.lax.map(..., batch_size=chunk)`), so memory
   stays ~ chunk x triangles whatever the image size (DESIGN.md: an unchunked vmap asked for 42 GB). jit/vmap-able:
   this is the accelerator path.
-- `raycast_native`: MuJoCo's C `mj_multiRay` (one origin, many directions), ~10x faster than MJX on a CPU.
+- `raycast_native`: MuJoCo's C `mj_multiRay` (one origin, many directions), much faster than MJX on a CPU
+  (DESIGN.md, measured facts).
 
 Both return `(dist, geom)`: distance along each unit ray (-1 for a miss) and the geom id hit (-1 for a miss). MJX's
 ray skips cylinder and hfield geoms; scenes built by gamma_jax contain none (cylinders become prisms).

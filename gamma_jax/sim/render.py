@@ -1,9 +1,9 @@
 """Labelled partial point clouds: joint state + camera -> ray-cast depth -> N labelled points in the camera frame.
 
-`render_clouds(scene, key, states, config)` renders one view per state, batched. Two backends behind one function:
-`"mjx"` (jit + vmap of chunked `mjx.ray`), `"native"` (MuJoCo's C `mj_multiRay`, ~10x faster than MJX on a CPU)
+`render_clouds(scene, key, states, config)` renders one view per state, batched. Three backends behind one function:
+`"mjx"` (jit + vmap of chunked `mjx.ray`), `"native"` (MuJoCo's C `mj_multiRay`, the fast CPU path)
 and `"polytope"` (an exact half-space caster for boxes and convex meshes on padded tables: one compiled program for
-every object, the fast accelerator path). Both share the camera sampling and the point selection and labelling code, so for the
+every object, the fast accelerator path). All share the camera sampling and the point selection and labelling code, so for the
 same key they return the same content (checked by a test).
 """
 
