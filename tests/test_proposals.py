@@ -4,6 +4,7 @@ normals) and a rendered procedural cabinet, with an independent numpy model of t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import jax
@@ -14,7 +15,7 @@ from gamma_jax.grasp import types as gt
 from gamma_jax.grasp.hand import hand_boxes, hand_coordinates, inside_hand, points_in_boxes
 from gamma_jax.grasp.normals import CloudError, estimate_normals
 from gamma_jax.grasp.plot import plot_proposals
-from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose, resolve_part_mask
+from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose, resolve_part_mask, sample, surface_cloud
 
 # one small config for every test (each config is one compiled program)
 CONFIG = ProposalConfig(num_grasps=96, grasp_candidates=2048, grasp_screened=256, screen_points=1024,
@@ -207,18 +208,23 @@ def test_strict_mode_on_a_complete_cloud_is_antipodal_at_both_contacts():
     assert np.all(grasps.width <= 0.02 / math.cos(alpha) + 0.015 * math.tan(alpha) + 1e-6)
 
 
+@functools.partial(jax.jit, static_argnums=(2, 3, 4))
+def _both_box_tests(local, depth, opening, sweep, margin):
+    general = points_in_boxes(local, *hand_boxes(CONFIG, opening, depth, sweep), margin)
+    fused = inside_hand(local[..., 0], local[..., 1], local[..., 2], opening, depth[:, None], sweep, CONFIG, margin)
+    return general, fused
+
+
 def test_the_fused_box_test_matches_the_general_one():
     rng = np.random.default_rng(3)
-    local = rng.uniform(-0.15, 0.15, size=(4, 3000, 3))
-    depth = np.array([0.0, 0.01, 0.03, -0.005])
+    local = rng.uniform(-0.15, 0.15, size=(4, 3000, 3)).astype(np.float32)
+    depth = np.array([0.0, 0.01, 0.03, -0.005], np.float32)
     for opening in (0.0, 0.08):
-        centres, halves = hand_boxes(CONFIG, opening, depth, 0.05)
-        general = np.asarray(points_in_boxes(local, centres, halves, 0.002))
-        fused = np.asarray(inside_hand(local[..., 0], local[..., 1], local[..., 2], opening, depth[:, None], 0.05,
-                                       CONFIG, 0.002))
-        np.testing.assert_array_equal(general, fused)
-        unswept = np.asarray(points_in_boxes(local, *hand_boxes(CONFIG, opening, depth), 0.0))
-        np.testing.assert_array_equal(unswept, _inside_hand_numpy(local, opening, depth[:, None], CONFIG))
+        general, fused = _both_box_tests(local, depth, opening, 0.05, 0.002)
+        np.testing.assert_array_equal(np.asarray(general), np.asarray(fused))
+        assert 0 < np.asarray(general).mean() < 0.5
+        unswept, _ = _both_box_tests(local, depth, opening, 0.0, 0.0)
+        np.testing.assert_array_equal(np.asarray(unswept), _inside_hand_numpy(local, opening, depth[:, None], CONFIG))
     frames = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(2)])
     origins = rng.normal(size=(2, 3))
     x, y, z = hand_coordinates(local[0], origins, frames)
@@ -298,5 +304,70 @@ def test_bad_inputs_give_one_clear_error_each(scene):
 def test_plot_writes_a_png(tmp_path, scene, proposals):
     points, _, labels = scene
     scores = np.asarray(proposals.alignment).min(1)
-    path = plot_proposals(tmp_path / "proposals.png", points, proposals, scores, part=labels == 1, hand=CONFIG)
+    path = plot_proposals(tmp_path / "proposals.png", points, proposals, scores, part=labels == 1, hand=CONFIG,
+                          max_points=3000)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20000
+
+
+def rendered_cabinet(tmp_path, seed: int = 0, pixels: int = 160):
+    """A procedural cabinet, its parts a third open, cast by MuJoCo's native ray caster from the front-left above
+    (yaw 25 deg, pitch 40 deg, 2.6 radii): camera-frame points and their part (0 static)."""
+    import mujoco
+
+    from gamma_jax.objects.mjcf import convert
+    from gamma_jax.objects.procedural import generate
+    from gamma_jax.sim import camera as cam
+    from gamma_jax.sim.raycast import raycast_native
+    from gamma_jax.sim.scene import OBJECT_GROUPS, build_scene
+
+    scene = build_scene(convert(generate("cabinet", seed), tmp_path).xml_path)
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = scene.state_low + (scene.state_high - scene.state_low) / 3
+    mujoco.mj_kinematics(scene.model, data)
+    yaw, pitch = math.radians(25.0), math.radians(40.0)
+    direction = np.array([-math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    pose = cam.look_at(np.asarray(scene.centre + 2.6 * scene.radius * direction, np.float32),
+                       np.asarray(scene.centre, np.float32))
+    position, rotation = np.asarray(pose.position, np.float64), np.asarray(pose.rotation, np.float64)
+    rays = np.asarray(cam.pixel_rays(cam.Intrinsics(pixels, pixels)), np.float64)
+    dist, geom = raycast_native(scene.model, data, position, rays @ rotation.T, geomgroup=OBJECT_GROUPS)
+    hit = np.flatnonzero((dist >= 0) & scene.object_geom[np.maximum(geom, 0)])
+    hit = np.sort(np.random.default_rng(seed).choice(hit, min(len(hit), 8000), replace=False))  # the test bucket
+    return rays[hit] * dist[hit, None], scene.geom_part[geom[hit]], rotation, position
+
+
+def test_rendered_cabinet_proposals_respect_part_and_cloud(tmp_path):
+    points, part_of, camera_rotation, camera_position = rendered_cabinet(tmp_path)
+    cloud = surface_cloud(points, CONFIG)
+    total = 0
+    for part in np.unique(part_of[part_of > 0]):
+        proposals = sample(jax.random.key(int(part)), cloud.replace(part=jax.numpy.asarray(
+            np.pad(part_of == part, (0, cloud.points.shape[0] - len(points))))), CONFIG)
+        valid = np.asarray(proposals.valid)
+        assert np.all(part_of[np.asarray(proposals.contact_index)[valid]] == part)
+        grasps = _valid(proposals, gt.ProposalKind.GRASP)
+        total += len(grasps.width)
+        for k in range(len(grasps.width)):
+            local = (points - grasps.position[k]) @ grasps.rotation[k]
+            assert not np.any(_inside_hand_numpy(local, CONFIG.max_opening, grasps.depth[k], CONFIG))
+        assert np.all(grasps.width <= CONFIG.max_opening)
+    assert total >= 20
+    world = gt.transform(proposals, camera_rotation, camera_position)
+    np.testing.assert_allclose(np.asarray(world.contacts)[valid],
+                               (np.asarray(proposals.contacts) @ camera_rotation.T + camera_position)[valid],
+                               atol=1e-5)
+
+
+def test_the_hand_matches_the_simulated_gripper(proposals):
+    from gamma_jax.sim.gripper import GripperConfig
+
+    gripper = GripperConfig()
+    config = ProposalConfig.for_gripper(gripper)
+    assert config.max_opening == gripper.max_opening and config.finger_length == gripper.finger_length
+    assert (config.palm_width, config.palm_depth, config.palm_height) == tuple(gripper.palm_size)
+    assert dataclasses.replace(config, num_grasps=CONFIG.num_grasps) == dataclasses.replace(
+        ProposalConfig(), num_grasps=CONFIG.num_grasps)  # the defaults are this hand
+    tip_to_tcp = gripper.finger_length - gripper.tcp_depth
+    tcp = np.asarray(proposals.tcp(tip_to_tcp))
+    np.testing.assert_allclose(tcp + tip_to_tcp * np.asarray(proposals.approach), np.asarray(proposals.fingertip),
+                               atol=1e-6)

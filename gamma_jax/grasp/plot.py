@@ -27,10 +27,12 @@ def _hand_segments(proposals: Proposals, index: int, hand) -> np.ndarray:
 
 
 def plot_proposals(out_path: str | Path, points, proposals: Proposals, scores=None, *, part=None, chosen=None,
-                   hand=None, camera_rotation=None, camera_position=None, title: str = "") -> Path:
+                   hand=None, camera_rotation=None, camera_position=None, title: str = "",
+                   max_points: int = 6000) -> Path:
     """Write the figure to `out_path`. `scores` (K,) colour the valid proposals (default: their smaller contact
     alignment); `part` (N,) bool highlights the part's points; `chosen` is the index drawn as a hand (default: the
-    best-scored valid grasp, else push); `hand` is the `ProposalConfig` the proposals were sampled with."""
+    best-scored valid grasp, else push); `hand` is the `ProposalConfig` the proposals were sampled with. At most
+    `max_points` cloud points are drawn (an even subsample)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,7 +63,8 @@ def plot_proposals(out_path: str | Path, points, proposals: Proposals, scores=No
                         np.stack([tips, np.asarray(proposals.position)], 1), contacts)[valid]
     lo, hi = np.min(scores[valid]), np.max(scores[valid])
     colours = plt.get_cmap("viridis")((scores[valid] - lo) / max(hi - lo, 1e-9))
-    shown = to_point(points)
+    stride = max(1, -(-len(points) // max_points))
+    shown, part = to_point(points)[::stride], part[::stride]
     hand_lines = to_point(_hand_segments(proposals, chosen, hand))
     focus = shown[part] if part.any() else to_point(contacts[valid].reshape(-1, 3))
 

@@ -49,12 +49,12 @@ class ProposalConfig:
     and the sampler's budget. Frames as in `gamma_jax.grasp.types`: x closing, y lateral, z approach."""
 
     max_opening: float = 0.08  # between the pads' inner faces, fully open
-    finger_length: float = 0.05  # along z, palm face to fingertip
+    finger_length: float = 0.054  # along z, palm face to fingertip
     finger_thickness: float = 0.012  # along x
     pad_width: float = 0.02  # along y
     palm_width: float = 0.2  # along x
-    palm_depth: float = 0.06  # along y
-    palm_height: float = 0.06  # along z, behind the fingers
+    palm_depth: float = 0.063  # along y
+    palm_height: float = 0.058  # along z, behind the fingers
     friction: float = 0.5  # mu: cone half-angle atan(mu) for the closing axis (and the strict far-contact test)
     num_grasps: int = 256  # grasp proposals returned (valid first, then invalid padding)
     grasp_candidates: int = 8192  # sampled poses, screened against `screen_points` random cloud points ...
@@ -65,7 +65,8 @@ class ProposalConfig:
     strict_antipodal: bool = False
     approach_spread: float = math.radians(60.0)  # max turn of the approach about x away from the view ray
     min_width: float = 0.005
-    depth_range: tuple[float, float] = (0.01, 0.04)  # fingertips this far past the closing line (uniform)
+    depth_range: tuple[float, float] = (0.009, 0.035)  # fingertips this far past the closing line (uniform); 0.009:
+    #                                                     the closing line at sim/gripper's TCP
     clearance: float = 0.003  # contact tolerance along x (sensor noise), extra opening past the far contact
     collision_margin: float = 0.002
     approach_sweep: float = 0.15  # hand travel from the pre-grasp, swept by the collision boxes
@@ -117,6 +118,15 @@ class ProposalConfig:
     @classmethod
     def cpu(cls) -> "ProposalConfig":
         return cls()
+
+    @classmethod
+    def for_gripper(cls, gripper, **overrides) -> "ProposalConfig":
+        """The hand of a `gamma_jax.sim.gripper.GripperConfig` (read by attribute), other fields from `overrides`."""
+        palm = tuple(gripper.palm_size)
+        hand = dict(max_opening=2 * gripper.finger_travel, finger_length=gripper.finger_length,
+                    finger_thickness=gripper.finger_thickness, pad_width=gripper.finger_width, palm_width=palm[0],
+                    palm_depth=palm[1], palm_height=palm[2])
+        return cls(**{**hand, **overrides})
 
     @classmethod
     def gpu(cls) -> "ProposalConfig":

@@ -15,6 +15,7 @@ real-size Franka hand: the hand's dimensions are the same numbers in both).
 from __future__ import annotations
 
 import enum
+import functools
 from typing import Sequence
 
 import jax
@@ -65,6 +66,11 @@ class Proposals:
         """(K, 3) midpoint between the two fingertips."""
         return self.position + self.depth[..., None] * self.approach
 
+    def tcp(self, tip_to_tcp: float) -> jax.Array:
+        """(K, 3) where a hand whose TCP sits `tip_to_tcp` behind its fingertips must put it (`sim/gripper.py`:
+        finger_length - tcp_depth = 0.009 m), so that its fingertips reach `depth` past the grasp centre."""
+        return self.position + (self.depth[..., None] - tip_to_tcp) * self.approach
+
 
 def take(proposals: Proposals, indices: jax.Array) -> Proposals:
     """The proposals at `indices` (any integer shape), in that order."""
@@ -86,6 +92,11 @@ def transform(proposals: Proposals, rotation: jax.Array, translation: jax.Array)
     if rotation.shape != (3, 3) or translation.shape != (3,):
         raise ValueError(f"transform needs rotation (3, 3) and translation (3,), got {rotation.shape} and "
                          f"{translation.shape}")
+    return _transform(proposals, rotation, translation)
+
+
+@jax.jit
+def _transform(proposals: Proposals, rotation, translation) -> Proposals:
     return proposals.replace(
         position=proposals.position @ rotation.T + translation,
         rotation=jnp.einsum("ij,kjl->kil", rotation, proposals.rotation),
@@ -102,6 +113,11 @@ def top_k(proposals: Proposals, scores: jax.Array, k: int) -> tuple[Proposals, j
         raise ValueError(f"top_k needs one score per proposal ({proposals.num},), got {scores.shape}")
     if not 0 < k <= proposals.num:
         raise ValueError(f"top_k needs 0 < k <= {proposals.num}, got k={k}")
+    return _top_k(proposals, scores, k)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _top_k(proposals: Proposals, scores, k: int):
     ranked = jnp.where(proposals.valid, scores.astype(jnp.float32), -jnp.inf)
     _, indices = jax.lax.top_k(ranked, k)
     return take(proposals, indices), indices
