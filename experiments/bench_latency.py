@@ -41,7 +41,7 @@ def clouds_to_time(num_points: int, objects: int, shared: str | None, backend: s
     clouds = [(f"{cat}/{name}", points, up) for cat, name, points, up in
               zip(pool["category"], pool["object"], pool["points"], up_in_camera(pool["camera_rotation"]))]
     if shared:
-        from gamma_jax.eval.benchmark import folder_samples
+        from gamma_jax.eval.modeling_benchmark import folder_samples
 
         folders = sorted(p for p in Path(shared).iterdir() if (p / "mobility.urdf").exists())
         for sample in folder_samples(folders, 1, 2, seed=0, render=render):

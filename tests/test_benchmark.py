@@ -14,7 +14,7 @@ import pytest
 from gamma_jax.cli import main
 from gamma_jax.data.augment import SensorConfig
 from gamma_jax.data.config import cpu_config
-from gamma_jax.eval.benchmark import evaluate_and_report, folder_samples, with_sensor
+from gamma_jax.eval.modeling_benchmark import evaluate_and_report, folder_samples, with_sensor
 from gamma_jax.eval.modeling import evaluate_modeling, oracle_predict_fn
 from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.infer.predict import load_predictor, predict

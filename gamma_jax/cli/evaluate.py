@@ -11,7 +11,7 @@ from gamma_jax.cli.common import add_overrides, add_preset, preset, print_json
 
 
 def modeling(args: argparse.Namespace) -> int:
-    from gamma_jax.eval.benchmark import run_on_folders
+    from gamma_jax.eval.modeling_benchmark import run_on_folders
     from gamma_jax.infer.predict import load_predictor
 
     results = run_on_folders(args.objects, load_predictor(args.checkpoint), args.out, states=args.states,
@@ -23,7 +23,7 @@ def modeling(args: argparse.Namespace) -> int:
 
 
 def table1(args: argparse.Namespace) -> int:
-    from gamma_jax.eval.benchmark import run_table_one
+    from gamma_jax.eval.modeling_benchmark import run_table_one
     from gamma_jax.infer.predict import load_predictor
 
     sensors = [("clean", configs.get("sensor", "off"))]
@@ -64,3 +64,6 @@ def register(sub) -> None:
     tab.add_argument("--checkpoint", default=None)
     tab.add_argument("--out", required=True)
     tab.set_defaults(func=table1)
+    from gamma_jax.cli.grasp import register_eval
+
+    register_eval(eval_sub)

@@ -1,4 +1,5 @@
-"""Evaluation: modeling metrics (AP75, joint errors), the modeling benchmark runner, and reports."""
+"""Evaluation: modeling metrics (AP75, joint errors), scoring a predictor on labelled views (`modeling.py`), the
+modeling benchmark end to end (`modeling_benchmark.py`), reports, and the manipulation benchmark."""
 
 from gamma_jax.eval.metrics import (SampleResult, TrueParts, aggregate, average_precision, evaluate_sample,
                                     iou_matrix, true_parts)

@@ -1,4 +1,5 @@
-"""The articulation-modeling benchmark: labelled views -> batched network outputs -> clustering -> metrics.
+"""Scoring articulation modeling: labelled views in memory -> batched network outputs -> clustering -> metrics.
+(Rendering the views and writing the reports is `gamma_jax.eval.modeling_benchmark`.)
 
 `predict_fn(points, up)` maps a batch of clouds (B, N, 3) in metres (camera frame) and their world-up directions in
 the camera frame (B, 3) (None when the samples carry no camera rotation; level-frame networks need them) to their

@@ -1,7 +1,9 @@
 """The modeling benchmark end to end: objects -> rendered labelled views -> network + clustering -> JSON, markdown,
 PNGs. Object folders (procedural or PartNet-Mobility) or whole dataset splits; sensor realism on or off.
 
-The CLI's `eval modeling` and `eval table1` are thin shells over `run_on_folders` and `run_table_one`.
+This file renders and writes; the scoring itself (predictions of labelled views in memory -> metrics) is
+`gamma_jax.eval.modeling.evaluate_modeling`. The CLI's `eval modeling` and `eval table1` are thin shells over
+`run_on_folders` and `run_table_one`.
 """
 
 from __future__ import annotations
