@@ -110,8 +110,8 @@ def test_grasps_are_antipodal_at_the_seen_contact_and_fit_the_hand(scene, propos
     assert len(grasps.width) >= 20
     assert np.all(grasps.width >= CONFIG.min_width) and np.all(grasps.width <= CONFIG.max_opening)
     rotation = grasps.rotation
-    np.testing.assert_allclose(np.einsum("kji,kjl->kil", rotation, rotation), np.broadcast_to(np.eye(3), rotation.shape),
-                               atol=1e-5)
+    np.testing.assert_allclose(np.einsum("kji,kjl->kil", rotation, rotation),
+                               np.broadcast_to(np.eye(3), rotation.shape), atol=1e-5)
     np.testing.assert_allclose(np.linalg.det(rotation), 1.0, atol=1e-5)
     closing = rotation[:, :, 0]
     estimated, _ = estimate_normals(points, CONFIG.normal_neighbours)
@@ -371,3 +371,20 @@ def test_the_hand_matches_the_simulated_gripper(proposals):
     tcp = np.asarray(proposals.tcp(tip_to_tcp))
     np.testing.assert_allclose(tcp + tip_to_tcp * np.asarray(proposals.approach), np.asarray(proposals.fingertip),
                                atol=1e-6)
+
+
+def test_the_screen_never_rejects_a_valid_grasp(scene, proposals):
+    """The screen's rejections must hold whatever the width: no valid grasp fails them on the whole cloud."""
+    from gamma_jax.grasp.proposals import _certain_rejects
+
+    points, _, labels = scene
+    grasps = _valid(proposals, gt.ProposalKind.GRASP)
+    rejected = _certain_rejects(jax.numpy.asarray(points, jax.numpy.float32), jax.numpy.ones(len(points), bool),
+                                jax.numpy.asarray(labels == 1), grasps.contacts[:, 0], grasps.rotation,
+                                grasps.depth, CONFIG)
+    assert not np.any(np.asarray(rejected))
+    # and it does reject: the same poses turned to close along the panel's normal put the palm into the panel
+    turned = np.stack([grasps.rotation[:, :, 2], grasps.rotation[:, :, 1], -grasps.rotation[:, :, 0]], -1)
+    rejected = _certain_rejects(jax.numpy.asarray(points, jax.numpy.float32), jax.numpy.ones(len(points), bool),
+                                jax.numpy.asarray(labels == 1), grasps.contacts[:, 0], turned, grasps.depth, CONFIG)
+    assert np.mean(np.asarray(rejected)) > 0.5
