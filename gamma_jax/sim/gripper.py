@@ -5,15 +5,18 @@ hand) gives a model whose last 7 actuators are the hand: ctrl = [x, y, z, a, b, 
 
 Layout (every choice and why):
 - Drive: 3 world-axis slide joints (body `gripper_mount`), then 3 hinges (body `gripper_wrist`), each under a
-  MuJoCo position actuator (a PD servo: force = kp (target - q) - kv qdot, clamped to `max_force`/`max_torque`) —
-  Where2Act's / VAT-Mart's flying hand. Not a mocap body + soft weld: a weld's stiffness is set through solref in
-  units of the constraint's effective mass and has no force limit, while a joint servo has a stiffness in N/m and a
-  force cap, so a wrong plan drags the part with at most `max_force` and the hand yields along the part's real
-  constraint (the trajectory the adaptive refit learns from). Position actuators keep `mujoco.rollout` open-loop:
-  ctrl is the target, no feedback is computed outside the simulator. Translation kp 1000 N/m as Where2Act; damping
-  from `dampratio` (MuJoCo scales kv by each joint's reflected inertia): Where2Act's fixed 400 N s/m would be 3.5x
-  overdamped on this 0.73 kg hand and lag 4 cm behind a 0.1 m/s ramp; critical damping lags ~6 mm. The damping is
-  integrated implicitly (implicitfast, also in MJX), so the stiff servo stays stable at the coarse MJX timestep.
+  MuJoCo position actuator (force = kp (target - q), clamped to `max_force` / `max_torque`) plus joint damping —
+  Where2Act's / VAT-Mart's flying hand (a PD drive with a force limit). Not a mocap body + soft weld: a weld's
+  stiffness is set through solref in units of the constraint's effective mass and has no force limit, while a joint
+  servo has a stiffness in N/m and a force cap, so a wrong plan drags the part with at most `max_force` and the hand
+  yields along the part's real constraint (the trajectory the adaptive refit learns from). Position actuators keep
+  `mujoco.rollout` open-loop: ctrl is the target, no feedback is computed outside the simulator. Translation kp
+  1000 N/m as Where2Act; rotation kp 50 N m/rad (a 10 cm lever: 5 N at 1 cm). Damping `dampratio` x critical for
+  each joint's reflected inertia (`joint_damping`, 55 N s/m on the slides): Where2Act's fixed 400 N s/m would be 7x
+  overdamped on this 0.76 kg hand and lag 8 cm behind a 0.2 m/s ramp; critical damping lags ~1 cm. The damping is a
+  joint property, not the actuator's kv: implicitfast (also MJX) integrates both implicitly, but with kv on the
+  actuator the force-clipped finger servo rang period-2 at dt 0.0075 (our reading: the clipped force keeps kv in
+  the implicit derivative); as joint damping it does not.
 - Orientation coordinates: the hinges turn about the wrist frame's z, y, x in that order, so
   R_hand = R_ref Rz(a) Ry(b) Rx(c) R_axes (`hand_rotation`, inverse `hand_angles`). Three hinges are singular
   where the last axis lines up with the first; R_ref = Ry(45 deg) puts that singularity at approach directions
@@ -22,26 +25,39 @@ Layout (every choice and why):
   about vertical hinges) and top-down ones stay >= 45 deg away.
 - Hand frame (site `gripper_tcp`, the grasp point, between the fingertip pads): x = closing axis, z = approach
   (palm -> fingertips), y = z x x. The hand's root frame is the TCP itself, so the slide values are the grasp
-  point's world position and rotations turn about it.
+  point's world position and rotations turn about it. The fingers reach `finger_length - tcp_depth` (9 mm) past it.
 - Fingers: each a slide joint 0..`finger_travel` (Franka: 0-4 cm) under one position actuator on a fixed tendon
   (length = q_left + q_right = the gap between the pads) with a joint equality keeping them symmetric (as
   MuJoCo Menagerie's Panda). The opening target ranges over [-finger_travel, 2 finger_travel]: closing commands
-  `CLOSED` = -finger_travel, so the servo pushes kp (travel + width) >= 80 N, clipped to `grip_force` (40 N, the
-  Franka hand's continuous force is 70 N): a constant squeeze whatever the handle's width. Finger armature 0.05 kg:
-  at 0.01 the tendon servo rang (the pads bounced open to 5 cm while closing on a bar) at dt 0.005.
+  `GripperConfig.closed_opening` = -finger_travel, so the servo pushes kp (travel + width) >= 80 N, clipped to
+  `grip_force` (40 N; the Franka hand's continuous force is 70 N): a constant squeeze whatever the handle's width.
+  Finger armature 0.2 kg: with 0.05 kg a pad that bounced off a bar for one step was thrown back by the full
+  squeeze (dv = h F / (m + h D) ~ 1 m/s) and punched through it (3 of 10 generated cabinets at a 0.15 s close);
+  at 0.2 kg no cabinet failed even with a 0.1 s close. Stiff finger limits (solimp 0.95-0.99) so closing on nothing
+  reads an opening ~0 instead of the -3 cm a default soft limit gives under 40 N.
 - Gravity: `gravcomp` 1 on every hand body (MJX 3.17 implements it: mjx/_src/passive.py), so the servos carry no
   weight and a released hand hovers; the object keeps gravity.
 - Contacts: the finger boxes are the pads (their inner faces; friction 4 as the peers' hand and object, condim 3,
-  box-box pairs: MJX's cheap SAT path), the palm a box with friction 1. Elliptic cone with impratio 10: MuJoCo's
-  soft contacts creep under a pyramidal cone at impratio 1, and MJX has no noslip solver. Hand geoms are contype 2 /
-  conaffinity 1: they touch the object (1/1) but not each other; the floor is set to contype 0 / conaffinity 0 (the
-  object is fixed to the world and its parts are stopped by joint limits, so nothing needs the floor, and MJX pays
-  for every possible geom pair). Hand geoms are in group 5, outside `scene.OBJECT_GROUPS`, so object renders skip it.
+  box-box pairs: MJX's cheap SAT path), the palm a box with friction 1; solref 0.02 / solimp (0.95, 0.99): the pads
+  sink ~0.7 mm a side into a handle at 40 N. Elliptic cone with impratio 10: MuJoCo's soft contacts creep under a
+  pyramidal cone at impratio 1, and MJX has no noslip solver. No contact margin: MJX has none for meshes (real
+  handles are hulls). Hand geoms are contype 2 / conaffinity 1: they touch the object (1/1) but not each other; the
+  floor is set to contype 0 / conaffinity 0 (the object is fixed to the world and its parts are stopped by joint
+  limits, so nothing needs the floor, and MJX pays for every possible geom pair). Hand geoms are in group 5,
+  outside `scene.OBJECT_GROUPS`, so object renders skip them.
+- Timestep 0.01 s, 2 substeps a control step (50 Hz), both presets (so native and MJX trials agree). Measured on
+  10 generated cabinets' drawers plus the test drawer and door (native, grasp + 15 cm pull / 1.2 rad door): stable
+  and >= 90 % of the pull at 0.005, 0.0075, 0.01, 0.0125 and 0.015; at 0.02 (1 substep) the pads pass through
+  handles. 0.01 keeps a 1.5x margin for real CAD hulls. The cpu preset runs 20 Newton iterations, the gpu preset 6
+  (/ 8 line search, as mujoco_playground's PandaOpenCabinet); both gave the same results on the 10 cabinets.
+- `scene.sample_states` samples the hand's unlimited hinges over a full turn like any other joint: set the hand's
+  entries with `rollout.initial_state(..., hand_qpos=primitives.start_qpos(...))`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import mujoco
@@ -79,7 +95,7 @@ class GripperConfig:
     pad_friction: float = 4.0
     palm_friction: float = 1.0
     condim: int = 3
-    contact_timeconst: float = 0.01  # pad/palm solref time constant (s): >= 2 timestep
+    contact_timeconst: float = 0.02  # pad/palm/finger-limit solref time constant (s); MuJoCo clamps it to >= 2 dt
     contact_solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     kp_position: float = 1000.0
     kp_rotation: float = 50.0
@@ -87,15 +103,15 @@ class GripperConfig:
     max_force: float = 100.0
     max_torque: float = 10.0
     armature_rotation: float = 0.002  # hinge armature (kg m^2): keeps the rotational servos' frequency moderate
-    finger_armature: float = 0.05  # finger slide armature (kg): 0.01 lets the tendon servo ring at dt 0.005
+    finger_armature: float = 0.2  # finger slide armature (kg): slows the fingers so a squeeze cannot punch through
     finger_kp: float = 2000.0
     grip_force: float = 40.0
     cone: str = "elliptic"
     impratio: float = 10.0
-    timestep: float = 0.005
+    timestep: float = 0.01
     iterations: int = 10
     ls_iterations: int = 10
-    control_substeps: int = 4  # physics steps per control step
+    control_substeps: int = 2  # physics steps per control step (50 Hz control at dt 0.01)
 
     def __post_init__(self):
         positive = ("finger_travel", "finger_length", "finger_width", "finger_thickness", "tcp_depth", "hand_mass",
@@ -132,6 +148,11 @@ class GripperConfig:
     @property
     def max_opening(self) -> float:
         return 2 * self.finger_travel
+
+    @property
+    def closed_opening(self) -> float:
+        """The opening target that closes the hand: below the stroke, so the servo squeezes at `grip_force`."""
+        return -self.finger_travel
 
     @property
     def control_dt(self) -> float:
@@ -177,14 +198,28 @@ def _set_options(spec: mujoco.MjSpec, config: GripperConfig) -> None:
     spec.option.ls_iterations = config.ls_iterations
 
 
-def _add_hand(spec: mujoco.MjSpec, c: GripperConfig) -> None:
-    mount = spec.worldbody.add_body(name=f"{PREFIX}mount", gravcomp=1.0)
-    for axis, name in zip(np.eye(3), SLIDE_AXES):
-        mount.add_joint(name=f"{PREFIX}{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis,
+@functools.lru_cache(maxsize=16)
+def joint_damping(c: GripperConfig) -> tuple[float, ...]:
+    """Damping (N s/m, N m s/rad) of the 8 hand joints [x, y, z, a, b, c, left, right]: `dampratio` x critical for
+    each servo's stiffness (a finger feels 2 finger_kp through the tendon) and the joint's reflected inertia at the
+    rest pose (the hand compiled on its own)."""
+    spec = mujoco.MjSpec()
+    _add_hand(spec, c, damping=(0.0,) * 8)
+    inertia = spec.compile().dof_M0  # diagonal of the mass matrix at qpos0, armature included
+    stiffness = np.array([c.kp_position] * 3 + [c.kp_rotation] * 3 + [2 * c.finger_kp] * 2)
+    return tuple(float(v) for v in 2 * c.dampratio * np.sqrt(stiffness * inertia))
+
+
+def _add_hand(spec: mujoco.MjSpec, c: GripperConfig, damping: tuple[float, ...] | None = None) -> None:
+    damping = joint_damping(c) if damping is None else damping
+    frames = dict(gravcomp=1.0, mass=1e-3, inertia=[1e-7] * 3, explicitinertial=True)  # joint frames, no geometry
+    mount = spec.worldbody.add_body(name=f"{PREFIX}mount", **frames)
+    for k, (axis, name) in enumerate(zip(np.eye(3), SLIDE_AXES)):
+        mount.add_joint(name=f"{PREFIX}{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=damping[k],
                         limited=mujoco.mjtLimited.mjLIMITED_FALSE)
-    wrist = mount.add_body(name=f"{PREFIX}wrist", quat=_quat(_rot_y(REFERENCE_PITCH)), gravcomp=1.0)
-    for axis, name in zip(np.eye(3)[::-1], HINGE_AXES):  # z, y, x
-        wrist.add_joint(name=f"{PREFIX}{name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
+    wrist = mount.add_body(name=f"{PREFIX}wrist", quat=_quat(_rot_y(REFERENCE_PITCH)), **frames)
+    for k, (axis, name) in enumerate(zip(np.eye(3)[::-1], HINGE_AXES)):  # z, y, x
+        wrist.add_joint(name=f"{PREFIX}{name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, damping=damping[3 + k],
                         armature=c.armature_rotation, limited=mujoco.mjtLimited.mjLIMITED_FALSE)
     hand = wrist.add_body(name=f"{PREFIX}hand", quat=_quat(HAND_AXES), gravcomp=1.0)
     palm = np.asarray(c.palm_size, np.float64)
@@ -195,11 +230,12 @@ def _add_hand(spec: mujoco.MjSpec, c: GripperConfig) -> None:
                   friction=[c.palm_friction, 0.005, 0.0001], **common)
     hand.add_site(name=f"{PREFIX}tcp", size=[0.005, 0, 0], group=HAND_GROUP)
     half = np.array([c.finger_thickness, c.finger_width, c.finger_length]) / 2
-    for side, sign in (("left", 1.0), ("right", -1.0)):
+    for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
         finger = hand.add_body(name=f"{PREFIX}finger_{side}", gravcomp=1.0)
         finger.add_joint(name=f"{PREFIX}finger_{side}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[sign, 0, 0],
                          range=[0.0, c.finger_travel], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                         armature=c.finger_armature)
+                         armature=c.finger_armature, damping=damping[6 + k], solimp_limit=[0.95, 0.99, 0.001, 0.5, 2],
+                         solref_limit=[c.contact_timeconst, 1.0])
         finger.add_geom(name=f"{PREFIX}pad_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
                         pos=[sign * half[0], 0, c.finger_length / 2 - c.tcp_depth], mass=c.finger_mass,
                         rgba=[0.2, 0.2, 0.2, 1], friction=[c.pad_friction, 0.02, 0.001], **common)
@@ -214,12 +250,12 @@ def _add_hand(spec: mujoco.MjSpec, c: GripperConfig) -> None:
                             + [(n, c.kp_rotation, c.max_torque) for n in HINGE_AXES]):
         act = spec.add_actuator(name=f"{PREFIX}{name}", target=f"{PREFIX}{name}",
                                 trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=kp, dampratio=c.dampratio)
+        act.set_to_position(kp=kp)  # damping is the joint's (see joint_damping)
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-limit, limit]
     fingers = spec.add_actuator(name=f"{PREFIX}opening", target=f"{PREFIX}opening",
                                 trntype=mujoco.mjtTrn.mjTRN_TENDON)
-    fingers.set_to_position(kp=c.finger_kp, dampratio=c.dampratio)
+    fingers.set_to_position(kp=c.finger_kp)
     fingers.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     fingers.ctrlrange = [-c.finger_travel, c.max_opening]  # below 0: squeeze at the force cap
     fingers.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE

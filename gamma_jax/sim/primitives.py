@@ -3,21 +3,23 @@
 A grasp is `position` (3,) (the grasp centre, where the TCP goes), `rotation` (3, 3) with columns
 [closing axis, y, approach axis] (the hand frame of `sim/gripper.py`) and `width` (the part's thickness between the
 pads). Every function is pure jnp, jitted with configs and step counts static (vmap over grasps; numpy in, jax
-arrays out), and returns (T, 7) controls
-[x, y, z, a, b, c, opening] at the engine's control rate (`GripperConfig.control_dt`); durations are static, so T is a
-static function of `Timing` and the path length and a batch of grasps shares one compiled rollout.
+arrays out), and returns (T, 7) controls [x, y, z, a, b, c, opening] at the engine's control rate
+(`GripperConfig.control_dt`); durations are static, so T is a static function of `Timing` and the path length and a
+batch of grasps shares one compiled rollout.
 
 Phases (the peers' protocol): the hand starts 15 cm back along the approach (`start_qpos`), waits for the object
-to settle, moves in along the approach, closes (opening target -finger_travel: the servo squeezes at its force
-cap), holds, follows the path
-of the grasp point (each waypoint also gives the hand's rotation, so the hand turns with a door), then opens and
-backs off along its final approach axis.
+to settle, moves in along the approach, closes (opening target `config.closed_opening`: the servo squeezes at its
+force cap), holds, follows the path of the grasp point (each waypoint also gives the hand's rotation, so the hand
+turns with a door), then opens and backs off along its final approach axis.
 
-Timing (measured on the generated drawer of tests/test_rollout.py, dt 0.005 s, 4 substeps = 50 Hz control):
-dt 0.005 is the largest step that stays stable with kp 1000 N/m / grip kp 2000 N/m and friction 4 pads (0.01 s
-lets the closed pads jitter through a 12 mm bar); a grasp needs settle 0.1 s + approach 0.4 s + close 0.3 s + hold
-0.1 s = 0.9 s = 45 control steps = 180 physics steps, and a 15 cm pull at 0.2 m/s another 0.75 s (38 control
-steps). See experiments/bench_rollout.py for the throughput these give.
+Timing (native MuJoCo, dt 0.01, 2 substeps = 50 Hz control; the drawers of 10 generated cabinets, seeds 4 8 11 14
+16 18 19 21 24 28, plus the test drawer and door): the default grasp is settle 0.1 s + approach 0.25 s (smoothstep,
+so the compliant hand arrives without velocity lag) + close 0.2 s + hold 0.1 s = 32 control steps = 64 physics
+steps; a 15 cm pull at 0.2 m/s adds 37: 69 control / 138 physics steps a trial, every drawer opened >= 93 % of the
+pull with the pads >= 11 mm apart on the bars (0.3 m/s: >= 90 %; same with the gpu preset's 6 iterations). A 0.15 s
+close also held on all ten; at 0.1 s the pads briefly sank past the bar's middle on six (opening < 0 during the pull)
+though every drawer still opened, so 0.2 s keeps a margin. The timestep study is in sim/gripper.py's docstring;
+throughput in experiments/bench_rollout.py.
 """
 
 from __future__ import annotations
@@ -39,8 +41,8 @@ class Timing:
     """Phase durations (s) and distances (m) of the primitives."""
 
     settle: float = 0.1
-    approach: float = 0.4
-    close: float = 0.3
+    approach: float = 0.25
+    close: float = 0.2
     hold: float = 0.1
     release: float = 0.2
     retreat: float = 0.3
@@ -83,9 +85,13 @@ def start_qpos(position, rotation, width, config: GripperConfig, timing: Timing 
     return jnp.concatenate([start, hand_angles(rotation), jnp.stack([half, half])])
 
 
-def _ramp(start, end, count: int) -> jnp.ndarray:
-    """(count, ...) linear interpolation from start (exclusive) to end (inclusive)."""
-    t = (jnp.arange(1, count + 1) / count).reshape((count,) + (1,) * jnp.ndim(start))
+def _ramp(start, end, count: int, smooth: bool = False) -> jnp.ndarray:
+    """(count, ...) interpolation from start (exclusive) to end (inclusive): linear, or smoothstep (zero speed at
+    both ends, so the compliant hand arrives without the servo's velocity lag)."""
+    t = jnp.arange(1, count + 1) / count
+    if smooth:
+        t = t * t * (3 - 2 * t)
+    t = t.reshape((count,) + (1,) * jnp.ndim(start))
     return jnp.asarray(start) + t * (jnp.asarray(end) - jnp.asarray(start))
 
 
@@ -97,9 +103,9 @@ def grasp_controls(position, rotation, width, config: GripperConfig, timing: Tim
     wide = approach_opening(width, config, timing)
     n_settle, n_in = timing.steps(timing.settle, config), timing.steps(timing.approach, config)
     n_close, n_hold = timing.steps(timing.close, config), timing.steps(timing.hold, config)
-    pos = jnp.concatenate([jnp.broadcast_to(start, (n_settle, 3)), _ramp(start, position, n_in),
+    pos = jnp.concatenate([jnp.broadcast_to(start, (n_settle, 3)), _ramp(start, position, n_in, smooth=True),
                            jnp.broadcast_to(position, (n_close + n_hold, 3))])
-    closed = -config.finger_travel  # below the stroke: the servo squeezes at its force cap
+    closed = config.closed_opening  # below the stroke: the servo squeezes at its force cap
     opening = jnp.concatenate([jnp.full((n_settle + n_in,), wide), _ramp(wide, closed, n_close),
                                jnp.full((n_hold,), closed)])
     return controls(pos, jnp.broadcast_to(angles, (len(pos), 3)), opening)
@@ -123,7 +129,8 @@ def unwrap_angles(angles, reference=None) -> jnp.ndarray:
 def path_controls(path, rotations, steps: int, *, opening: float, reference_angles=None) -> jnp.ndarray:
     """Follow (L, 3) grasp-point waypoints with (L, 3, 3) hand rotations in `steps` control steps: (steps, 7).
 
-    The waypoints are spread evenly in time (equal time a segment: give evenly spaced waypoints for a constant
+    `opening` is the finger target held throughout: `config.closed_opening` keeps a grasp squeezing at the grip
+    force cap (0.0 would squeeze only finger_kp x width). The waypoints are spread evenly in time (equal time a segment: give evenly spaced waypoints for a constant
     speed); positions and unwrapped hinge angles are interpolated linearly between them. `reference_angles`
     (the angles the hand holds before the path) keeps the first target within pi of them.
     """
@@ -149,8 +156,8 @@ def release_controls(position, rotation, config: GripperConfig, timing: Timing =
         angles = jnp.asarray(reference_angles) + _wrap(angles - jnp.asarray(reference_angles))
     n_open, n_back = timing.steps(timing.release, config), timing.steps(timing.retreat, config)
     back = pre_grasp_position(position, rotation, timing.retreat_distance)
-    pos = jnp.concatenate([jnp.broadcast_to(position, (n_open, 3)), _ramp(position, back, n_back)])
-    opening = jnp.concatenate([_ramp(-config.finger_travel, config.max_opening, n_open),
+    pos = jnp.concatenate([jnp.broadcast_to(position, (n_open, 3)), _ramp(position, back, n_back, smooth=True)])
+    opening = jnp.concatenate([_ramp(config.closed_opening, config.max_opening, n_open),
                                jnp.full((n_back,), config.max_opening)])
     return controls(pos, jnp.broadcast_to(angles, (len(pos), 3)), opening)
 
@@ -160,7 +167,7 @@ def grasp_follow_release(position, rotation, width, path, rotations, config: Gri
                          timing: Timing = Timing(), *, release: bool = True) -> jnp.ndarray:
     """The whole trial: grasp, follow (L, 3) `path` / (L, 3, 3) `rotations` (starting at the grasp), release."""
     grasp = grasp_controls(position, rotation, width, config, timing)
-    follow = path_controls(path, rotations, path_steps, opening=-config.finger_travel,
+    follow = path_controls(path, rotations, path_steps, opening=config.closed_opening,
                            reference_angles=grasp[-1, 3:6])
     if not release:
         return jnp.concatenate([grasp, follow])
