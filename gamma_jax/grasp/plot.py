@@ -1,7 +1,7 @@
 """PNG of proposals on a cloud: the part's valid grasps as contact-to-contact segments (pushes as short approach
 strokes) coloured by a score, the chosen proposal drawn as a hand (palm, two fingers, stem), matplotlib Agg.
 
-Two panels: the whole cloud, and a close-up around the part. Drawn upright in the world frame when the camera pose
+Three panels: the whole cloud, the part, and a close-up around the chosen proposal. Drawn upright in the world frame when the camera pose
 is given (`camera_rotation` world-from-camera, `camera_position`), else in the camera frame (x right, y down, z
 forward, shown with up as up)."""
 
@@ -63,23 +63,27 @@ def plot_proposals(out_path: str | Path, points, proposals: Proposals, scores=No
                         np.stack([tips, np.asarray(proposals.position)], 1), contacts)[valid]
     lo, hi = np.min(scores[valid]), np.max(scores[valid])
     colours = plt.get_cmap("viridis")((scores[valid] - lo) / max(hi - lo, 1e-9))
+    every = to_point(points)
     stride = max(1, -(-len(points) // max_points))
-    shown, part = to_point(points)[::stride], part[::stride]
     hand_lines = to_point(_hand_segments(proposals, chosen, hand))
-    focus = shown[part] if part.any() else to_point(contacts[valid].reshape(-1, 3))
+    focus = every[part] if part.any() else to_point(contacts[valid].reshape(-1, 3))
+    panels = [  # centre, span, point size, title; the close-up is 1.75 palm widths across, around the chosen pose
+        (0.5 * (every.min(0) + every.max(0)), float(np.max(np.ptp(every, axis=0))), 1.0, "whole cloud"),
+        (0.5 * (focus.min(0) + focus.max(0)), max(float(np.max(np.ptp(focus, axis=0))), 0.15), 2.0, "the part"),
+        (hand_lines.reshape(-1, 3).mean(0), 1.75 * hand.palm_width, 6.0, f"close-up: the chosen #{chosen}")]
 
-    fig = plt.figure(figsize=(12, 6), dpi=110)
-    for panel, (centre, span, size) in enumerate([
-            (0.5 * (shown.min(0) + shown.max(0)), float(np.max(np.ptp(shown, axis=0))), 1.0),
-            (0.5 * (focus.min(0) + focus.max(0)), max(float(np.max(np.ptp(focus, axis=0))), 0.15), 4.0)]):
-        ax = fig.add_subplot(1, 2, panel + 1, projection="3d")
-        near = np.all(np.abs(shown - centre) <= 0.55 * span, axis=1)
-        ax.scatter(*shown[near & ~part].T, s=size * 0.5, c=[(0.7, 0.7, 0.7)], depthshade=False)
-        ax.scatter(*shown[near & part].T, s=size, c=[(0.95, 0.55, 0.3)], depthshade=False)
+    fig = plt.figure(figsize=(16, 6), dpi=110)
+    for panel, (centre, span, size, name) in enumerate(panels):
+        ax = fig.add_subplot(1, 3, panel + 1, projection="3d")
+        near = np.all(np.abs(every - centre) <= 0.55 * span, axis=1)
+        if panel < 2:  # the wide views draw an even subsample; the close-up every point
+            near &= np.arange(len(every)) % stride == 0
+        ax.scatter(*every[near & ~part].T, s=size * 0.5, c=[(0.7, 0.7, 0.7)], depthshade=False)
+        ax.scatter(*every[near & part].T, s=size, c=[(0.95, 0.55, 0.3)], depthshade=False)
         ax.add_collection3d(Line3DCollection(to_point(segments), colors=colours, linewidths=1.2))
         ax.add_collection3d(Line3DCollection(hand_lines, colors="crimson", linewidths=2.5))
         frame_cloud_axes(ax, centre, span, labels=labels, **view)
-        ax.set_title(["whole cloud", "the part (close-up)"][panel], fontsize=9)
+        ax.set_title(name, fontsize=9)
     mappable = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(lo, hi))
     fig.colorbar(mappable, ax=fig.axes, shrink=0.6, pad=0.08, label="score")
     fig.suptitle(title or f"{int(valid.sum())} valid proposals; chosen #{chosen} (score {scores[chosen]:.3f})")

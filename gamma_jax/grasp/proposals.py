@@ -316,8 +316,9 @@ def resolve_part_mask(num_points: int, part=None, labels=None) -> np.ndarray:
 
 def surface_cloud(points, config: ProposalConfig = ProposalConfig(), *, part=None, labels=None, normals=None,
                   viewpoint=(0.0, 0.0, 0.0)) -> SurfaceCloud:
-    """Check a cloud (N, 3), estimate its normals (PCA, oriented to `viewpoint`) unless outward `normals` (N, 3) are
-    given, select the part (`resolve_part_mask`) and pad to `config.point_bucket`. Host-side; errors name the input."""
+    """Check a cloud (N, 3), estimate its normals (PCA, oriented to `viewpoint`; outward `normals` (N, 3) given here
+    replace them, the PCA surface variation is still the seed prior), select the part (`resolve_part_mask`) and pad
+    to `config.point_bucket`. Host-side; errors name the input."""
     points = check_points(points)
     mask = resolve_part_mask(len(points), part, labels)
     viewpoint = np.asarray(viewpoint, np.float64)
