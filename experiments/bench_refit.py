@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import datetime
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -106,6 +107,8 @@ def markdown(report: dict) -> str:
              f"Hungarian every {cfg['assign_every']} (so {cfg['steps'] // cfg['assign_every']} solves a fit), "
              f"L = {cfg['num_plan_points']} planned points, H = {report['points']} actual points a trial, "
              f"type re-decision {'on (two fits a trial)' if cfg['redecide_type'] else 'off'}.", "",
+             f"Host: {report['cpu_count']} CPU cores; 1-minute load average before / after each batch "
+             f"{', '.join(f'{x:.1f}' for x in report['load_average_1min'])} (other work shared the machine).", "",
              "| batch | compile + first call (s) | median call (s) | trials/s | ms a trial |", "|---|---|---|---|---|"]
     for row in report["rows"]:
         lines.append(f"| {row['batch']} | {row['compile_and_first_call_s']:.1f} | {row['median_s']:.3f} | "
@@ -132,15 +135,17 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     config = getattr(RefitConfig, args.config)()
-    rows, last = [], None
+    rows, last, load = [], None, [os.getloadavg()[0]]
     for batch in args.batches:
         row, trials, result = time_batch(config, batch, args.points, args.repeats if batch < 1024 else 1, args.seed)
         rows.append(row)
+        load.append(os.getloadavg()[0])
         print(json.dumps(row), flush=True)
         last = (batch, trials, result)
     report = {"device": device_description(), "date": datetime.date.today().isoformat(), "commit": git_commit(),
               "command": "python " + " ".join(sys.argv), "config_name": args.config,
-              "config": dataclasses.asdict(config), "points": args.points, "seed": args.seed, "rows": rows,
+              "config": dataclasses.asdict(config), "cpu_count": os.cpu_count(),
+              "load_average_1min": load, "points": args.points, "seed": args.seed, "rows": rows,
               "accuracy_batch": last[0], "accuracy": accuracy(last[1], last[2])}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
