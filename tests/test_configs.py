@@ -101,15 +101,19 @@ def test_the_registry_presets_are_the_recipes_of_the_shipped_weights():
     level = resolve("cpu", {"net": {"input_frame": "level"}})
     _same_recipe(level.train, level_record["train_config"])
     assert level.net == from_dict(NetConfig, level_json)
-    # gamma_gpu: `--config gpu` (stage 1, its record's first stage), then `--config gpu_finetune` (stage 2)
+    # gamma_gpu: `--config gpu` (stage 1), `--config gpu_finetune` (stage 2), `--config gpu_finetune2` (stage 3,
+    # the record's top level)
     net_json, record = shipped("gamma_gpu")
-    stage1, stage2 = resolve("gpu"), resolve("gpu_finetune")
+    stage1, stage2, stage3 = resolve("gpu"), resolve("gpu_finetune"), resolve("gpu_finetune2")
     _same_recipe(stage1.train, record["stages"][0]["train_config"])
-    _same_recipe(stage2.train, record["train_config"])
-    assert stage1.net == stage2.net == from_dict(NetConfig, net_json)
+    _same_recipe(stage2.train, record["stages"][1]["train_config"])
+    _same_recipe(stage3.train, record["train_config"])
+    assert [s["stage"] for s in record["stages"]] == [1, 2, 3]
+    assert stage1.net == stage2.net == stage3.net == from_dict(NetConfig, net_json)
     assert stage2.train.init_from == f"out/train/{stage1.train.name}/inference"
+    assert stage3.train.init_from == f"out/train/{stage2.train.name}/inference"
     data = record["data"]
-    for run in (stage1, stage2):
+    for run in (stage1, stage2, stage3):
         assert (run.data.seed, run.data.states, run.data.views) == (data["seed"], data["states"], data["views"])
         assert 4 * run.data.objects_per_category["train"] == data["train_objects"] == 328
         assert run.train.data.in_memory and run.train.data.validation_every == data["validation_every"] == 10
@@ -165,15 +169,15 @@ def test_sections_can_be_registered_by_later_stages(monkeypatch):
     monkeypatch.setattr(registry, "_SECTIONS", {k: list(v) for k, v in registry._SECTIONS.items()})
 
     @dataclasses.dataclass(frozen=True)
-    class GraspConfig:
+    class ToyConfig:
         proposals: int = 64
         width: float = 0.08
 
-    configs.register("grasp", {"cpu": GraspConfig, "gpu": lambda: GraspConfig(proposals=1024)})
-    configs.register("grasp", lambda: {"wide": lambda: GraspConfig(width=0.12)})  # loaded on first use
-    assert "grasp" in configs.sections() and configs.names("grasp") == ("cpu", "gpu", "wide")
-    assert configs.get("grasp", "gpu", {"width": "0.1"}) == GraspConfig(proposals=1024, width=0.1)
+    configs.register("toy", {"cpu": ToyConfig, "gpu": lambda: ToyConfig(proposals=1024)})
+    configs.register("toy", lambda: {"wide": lambda: ToyConfig(width=0.12)})  # loaded on first use
+    assert "toy" in configs.sections() and configs.names("toy") == ("cpu", "gpu", "wide")
+    assert configs.get("toy", "gpu", {"width": "0.1"}) == ToyConfig(proposals=1024, width=0.1)
     with pytest.raises(ConfigError, match=r"already has presets \['cpu'\]"):
-        configs.register("grasp", {"cpu": GraspConfig})
+        configs.register("toy", {"cpu": ToyConfig})
     with pytest.raises(ConfigError, match="Python identifier"):
-        configs.register("eval grasp", {"cpu": GraspConfig})
+        configs.register("eval toy", {"cpu": ToyConfig})

@@ -103,6 +103,13 @@ def gpu_finetune_config() -> TrainConfig:
                                init_from="out/train/gpu/inference")
 
 
+def gpu_finetune2_config() -> TrainConfig:
+    """gamma_gpu's third stage (the shipped weights since 2026-12-16): a warm start from the second stage's export,
+    Adam 2.5e-4, 8 epochs, no segmentation-only epoch."""
+    return dataclasses.replace(gpu_config(), name="gpu_finetune2", epochs=8, seg_only_epochs=0, learning_rate=2.5e-4,
+                               init_from="out/train/gpu_finetune/inference")
+
+
 def paper_config() -> TrainConfig:
     """The authors' recipe on the gpu data preset: batch 16, 100 epochs, 10 warm-up, 5 segmentation-only."""
     return TrainConfig(name="paper", net="authors", data=shards("gpu"), batch_size=16, epochs=100,
@@ -110,15 +117,15 @@ def paper_config() -> TrainConfig:
 
 
 PRESETS = {"smoke": smoke_config, "cpu": cpu_config, "gpu": gpu_config, "gpu_finetune": gpu_finetune_config,
-           "paper": paper_config}
+           "gpu_finetune2": gpu_finetune2_config, "paper": paper_config}
 
 
 def default_recipe() -> tuple[str, ...]:
-    """The presets, in order, that made the shipped weights of this machine's kind: ('gpu', 'gpu_finetune') when
-    JAX sees an accelerator, else ('cpu',)."""
+    """The presets, in order, that made the shipped weights of this machine's kind: ('gpu', 'gpu_finetune',
+    'gpu_finetune2') when JAX sees an accelerator, else ('cpu',)."""
     import jax
 
-    return ("cpu",) if jax.default_backend() == "cpu" else ("gpu", "gpu_finetune")
+    return ("cpu",) if jax.default_backend() == "cpu" else ("gpu", "gpu_finetune", "gpu_finetune2")
 
 
 def get_config(name: str) -> TrainConfig:
