@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from gamma_jax.cli import common, data, demo, evaluate, objects, predict, train
+from gamma_jax.cli import common, data, demo, evaluate, grasp, objects, predict, train
 
-GROUPS = (objects, data, train, predict, evaluate, demo)
+GROUPS = (objects, data, train, grasp, predict, evaluate, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

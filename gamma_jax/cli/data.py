@@ -83,3 +83,6 @@ def register(sub) -> None:
     draw.add_argument("--sample", type=int, default=0)
     draw.add_argument("--out", required=True)
     draw.set_defaults(func=show)
+    from gamma_jax.cli.grasp import register_data
+
+    register_data(data_sub)

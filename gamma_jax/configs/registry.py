@@ -66,9 +66,27 @@ def _augment() -> Presets:
     return {"paper": AugmentConfig.paper, "off": AugmentConfig.off}
 
 
+def _grasp() -> Presets:
+    from gamma_jax.grasp.dataset import GraspDataConfig
+
+    return {"cpu": GraspDataConfig.cpu, "gpu": GraspDataConfig.gpu}
+
+
+def _scorer() -> Presets:
+    from gamma_jax.grasp.scorer import ScorerConfig
+
+    return {"cpu": ScorerConfig.cpu, "gpu": ScorerConfig.gpu}
+
+
+def _manip() -> Presets:
+    from gamma_jax.eval.manipulation import ManipBenchConfig
+
+    return {"cpu": ManipBenchConfig.cpu, "gpu": ManipBenchConfig.gpu}
+
+
 _SECTIONS: dict[str, list[_Entry]] = {
     "data": [_data], "render": [_render], "net": [_net], "train": [_train], "infer": [_infer],
-    "sensor": [_sensor], "augment": [_augment],
+    "sensor": [_sensor], "augment": [_augment], "grasp": [_grasp], "scorer": [_scorer], "manip": [_manip],
 }
 
 

@@ -1,0 +1,93 @@
+"""The manipulation benchmark over many objects: trials, the protocol's rates, the refit's errors, throughput.
+
+`run_manipulation_benchmark` runs `eval.manipulation.run_object` on every object (one batch of trials each) and
+`write_manipulation_report` writes FILE.json (`{"per_task", "per_category", "refit", "variant", "commit", "device",
+"seed", ...}`, rates in percent; tasks with no eligible part are absent, never 0 or 100) and FILE.md.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from gamma_jax.eval.manipulation import ManipBenchConfig, run_object, summarise
+
+
+def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks, variant: str,
+                               config: ManipBenchConfig, *, seed: int, engine_name: str = "native", gripper=None,
+                               cache_dir=None, progress: bool = True) -> dict:
+    """`objects`: (name, category, ArticulatedObject) triples; `scorer`: (ScorerConfig, params) or None."""
+    from tqdm import tqdm
+
+    from gamma_jax.objects.mjcf import convert
+    from gamma_jax.provenance import device_description, git_commit
+    from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
+    from gamma_jax.sim.rollout import make_rollout
+
+    gripper = gripper or GripperConfig.cpu()
+    trials, absent, steps = [], {}, 0
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as work:
+        bar = tqdm(objects, desc=f"manipulation ({variant})", unit="obj", disable=not progress, dynamic_ncols=True)
+        for index, (name, category, obj) in enumerate(bar):
+            result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
+            gscene = build_gripper_scene(result.xml_path, gripper)
+            engine = make_rollout(gscene, engine_name)
+            try:
+                out = run_object(gscene, engine, predictor, scorer, render_config, tasks, variant, config,
+                                 seed + index, 2 * gscene.scene.radius, category)
+            finally:
+                getattr(engine, "close", lambda: None)()
+            for row in out["trials"]:
+                row["object"] = name
+            trials += out["trials"]
+            absent[name] = out["absent"]
+            steps += out["steps"]
+            done = [r for r in trials if "final" in r]
+            bar.set_postfix(trials=len(trials), success=f"{sum(r['success'] for r in trials) / max(len(trials), 1):.2f}",
+                            ran=len(done))
+    seconds = time.perf_counter() - started
+    summary = summarise(trials, tasks)
+    return {**summary, "variant": variant, "tasks": [t.name for t in tasks], "objects": len(objects),
+            "trials": trials, "absent": absent, "n_trials": len(trials), "physics_steps": steps, "seconds": seconds,
+            "trials_per_minute": 60.0 * len(trials) / max(seconds, 1e-9), "engine": engine_name, "seed": seed,
+            "trials_per_task_and_object": config.trials, "commit": git_commit(), "device": device_description(),
+            "date": datetime.date.today().isoformat()}
+
+
+def write_manipulation_report(results: dict, out_json: str | Path, command: str = "") -> Path:
+    out_json = Path(out_json)
+    out_json.parent.mkdir(parents=True, exist_ok=True)
+    results = {**results, "command": command}
+    out_json.write_text(json.dumps(results, indent=1) + "\n")
+    refit = results["refit"]
+
+    def num(value, fmt="{:.2f}"):
+        return "-" if value is None else fmt.format(value)
+
+    lines = [f"# Manipulation benchmark, variant `{results['variant']}` ({results['device']}, {results['date']})", "",
+             f"Command: `{command}`  ",
+             f"Commit `{results['commit']}`, seed {results['seed']}, engine {results['engine']}: "
+             f"{results['n_trials']} trials on {results['objects']} objects "
+             f"({results['trials_per_task_and_object']} a task and object), {results['physics_steps']} physics steps, "
+             f"{results['trials_per_minute']:.1f} whole-pipeline trials/min.", "",
+             "| task | success % (|q_T - goal| <= 0.15 Delta) | moved % (Where2Act) | normalised distance | trials |",
+             "|---|---|---|---|---|"]
+    for task, m in results["per_task"].items():
+        lines.append(f"| {task} | {m['success_rate']:.1f} | {m['moved_rate']:.1f} | {m['normalised_distance']:.2f} | "
+                     f"{m['n_trials']} |")
+    lines += ["", "| category | " + " | ".join(results["per_task"]) + " |", "|---" * (1 + len(results["per_task"])) + "|"]
+    for category, tasks in results["per_category"].items():
+        lines.append(f"| {category} | " + " | ".join(
+            f"{tasks[t]['success_rate']:.0f} ({tasks[t]['n_trials']})" if t in tasks else "absent"
+            for t in results["per_task"]) + " |")
+    lines += ["", f"Refit ({refit['n_trials']} executed trials): axis error {num(refit['axis_err_deg_before'])} -> "
+              f"{num(refit['axis_err_deg_after'])} deg, origin error (revolute, diag-2 x 100) "
+              f"{num(refit['origin_err_norm_before'])} -> {num(refit['origin_err_norm_after'])}.",
+              "", "Failures before execution: " + (", ".join(f"{k}: {v}" for k, v in results["failures"].items())
+                                                   or "none") + "."]
+    out_json.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    return out_json
