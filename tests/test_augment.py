@@ -10,6 +10,7 @@ import pytest
 
 from gamma_jax.data.augment import (AugmentConfig, SensorConfig, apply_sensor, augment, dropout_index,
                                     random_dropout)
+from gamma_jax.data.sample import Sample
 from gamma_jax.sim.labels import label_points
 
 B, N = 6, 2000
@@ -19,9 +20,9 @@ PART_AXIS = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
 PART_ORIGIN = np.array([[0.3, 0.0, 2.0], [0.0, 0.0, 0.0]])
 
 
-def labelled_batch(seed: int = 0, batch: int = B) -> dict:
+def labelled_batch(seed: int = 0, batch: int = B) -> Sample:
     """Camera-frame clouds 1.5-3 m in front of the camera with real labels from `label_points` (three geoms:
-    static body, door, drawer)."""
+    static body, door, drawer); a per-cloud weight that must pass through untouched."""
     rng = np.random.default_rng(seed)
     clouds = []
     for _ in range(batch):
@@ -32,9 +33,13 @@ def labelled_batch(seed: int = 0, batch: int = B) -> dict:
                               jnp.asarray(PART_ORIGIN, jnp.float32))
         clouds.append({"points": points, "cls": labels.cls, "instance": labels.instance, "offset": labels.offset,
                        "projection": labels.projection, "direction": labels.direction})
-    out = {key: jnp.stack([c[key] for c in clouds]) for key in clouds[0]}
-    out["category"] = jnp.arange(batch)  # a per-sample key that must pass through untouched
-    return out
+    stacked = {key: jnp.stack([c[key] for c in clouds]) for key in clouds[0]}
+    return Sample.from_arrays(stacked).replace(weight=jnp.arange(batch, dtype=jnp.float32))
+
+
+def arrays(sample: Sample) -> dict:
+    """Points and labels by name, and the weight."""
+    return {**sample.as_arrays(), "weight": sample.weight}
 
 
 @pytest.fixture(scope="module")
@@ -49,14 +54,14 @@ def test_off_is_identity(batch):
     assert not SensorConfig().enabled and not AugmentConfig().enabled
     assert SensorConfig.realistic().enabled and AugmentConfig.paper().enabled
     jitted = jax.jit(augment, static_argnums=2)(batch, key, AugmentConfig.off())
-    for name in batch:
-        np.testing.assert_array_equal(jitted[name], batch[name])
+    for name, value in arrays(batch).items():
+        np.testing.assert_array_equal(arrays(jitted)[name], value)
 
 
 def test_depth_noise_follows_the_sensor_model_along_rays(batch):
     config = SensorConfig(depth_noise_base=0.004, depth_noise_quadratic=0.003, dropout=0.0)
     noisy = jax.jit(apply_sensor, static_argnums=2)(batch, jax.random.key(1), config)
-    p, q = np.asarray(batch["points"], np.float64), np.asarray(noisy["points"], np.float64)
+    p, q = np.asarray(batch.points, np.float64), np.asarray(noisy.points, np.float64)
     z = p[..., 2]
     standardised = (q[..., 2] - z) / (config.depth_noise_base + config.depth_noise_quadratic * z**2)
     assert abs(standardised.mean()) < 0.03
@@ -67,34 +72,35 @@ def test_depth_noise_follows_the_sensor_model_along_rays(batch):
     # every point stays on its own camera ray (the pixel does not move)
     cross = np.linalg.norm(np.cross(p, q), axis=-1) / np.linalg.norm(p, axis=-1) ** 2
     assert cross.max() < 1e-5
-    np.testing.assert_array_equal(noisy["cls"], batch["cls"])
-    np.testing.assert_array_equal(noisy["category"], batch["category"])
+    np.testing.assert_array_equal(noisy.labels.cls, batch.labels.cls)
+    np.testing.assert_array_equal(noisy.weight, batch.weight)
 
 
 def test_partial_noise_statistics_match_the_paper_config():
     batch = labelled_batch(seed=1, batch=64)
     config = AugmentConfig(noise_std=0.03, noise_fraction=(0.05, 0.3), drop_fraction=0.0)
     out = jax.jit(augment, static_argnums=2)(batch, jax.random.key(2), config)
-    delta = np.asarray(out["points"] - batch["points"])
+    delta = np.asarray(out.points - batch.points)
     moved = np.any(delta != 0, axis=-1)
     share = moved.mean(axis=1)
     assert share.min() > 0.05 - 0.02 and share.max() < 0.3 + 0.02
     assert share.mean() == pytest.approx(0.175, abs=0.03)
     assert share.std() > 0.04  # the fraction really varies from cloud to cloud
     assert delta[moved].std() == pytest.approx(0.03, rel=0.03)
-    np.testing.assert_array_equal(out["instance"], batch["instance"])
+    np.testing.assert_array_equal(out.labels.instance, batch.labels.instance)
 
 
 def test_dropout_keeps_shapes_and_label_alignment(batch):
     out = jax.jit(random_dropout, static_argnums=2)(batch, jax.random.key(3), 0.1)
-    for name in batch:
-        assert out[name].shape == batch[name].shape and out[name].dtype == batch[name].dtype
-    np.testing.assert_array_equal(out["category"], batch["category"])
+    before, after = arrays(batch), arrays(out)
+    for name in before:
+        assert after[name].shape == before[name].shape and after[name].dtype == before[name].dtype
+    np.testing.assert_array_equal(out.weight, batch.weight)
     for b in range(B):
-        rows_in = np.concatenate([np.asarray(batch[k][b]).reshape(N, -1).astype(np.float64)
-                                  for k in ("points", "cls", "instance", "offset", "projection", "direction")], 1)
-        rows_out = np.concatenate([np.asarray(out[k][b]).reshape(N, -1).astype(np.float64)
-                                   for k in ("points", "cls", "instance", "offset", "projection", "direction")], 1)
+        rows_in = np.concatenate([np.asarray(value[b]).reshape(N, -1).astype(np.float64)
+                                  for value in batch.as_arrays().values()], 1)
+        rows_out = np.concatenate([np.asarray(value[b]).reshape(N, -1).astype(np.float64)
+                                   for value in out.as_arrays().values()], 1)
         # each output point (with all its labels) is an input point; 10% were replaced by duplicates of kept ones
         match = (rows_out[:, None, :] == rows_in[None, :, :]).all(-1)
         assert match.any(1).all()
@@ -114,9 +120,10 @@ def test_recomputed_targets_keep_centroid_and_axis(batch, which):
         out = apply_sensor(batch, key, SensorConfig(depth_noise_base=0.02, depth_noise_quadratic=0.01, dropout=0.1))
     else:
         out = augment(batch, key, AugmentConfig(noise_std=0.05, noise_fraction=(0.5, 0.9), drop_fraction=0.1))
-    p0, o0, v0 = (np.asarray(batch[k], np.float64) for k in ("points", "offset", "projection"))
-    p, o, v, d = (np.asarray(out[k], np.float64) for k in ("points", "offset", "projection", "direction"))
-    inst, inst0 = np.asarray(out["instance"]), np.asarray(batch["instance"])
+    p0, o0, v0 = (np.asarray(x, np.float64) for x in (batch.points, batch.labels.offset, batch.labels.projection))
+    p, o, v, d = (np.asarray(x, np.float64) for x in (out.points, out.labels.offset, out.labels.projection,
+                                                        out.labels.direction))
+    inst, inst0 = np.asarray(out.labels.instance), np.asarray(batch.labels.instance)
     moved = np.linalg.norm(p - p0, axis=-1) > 1e-4
     assert moved.mean() > 0.3  # most points really moved (those not refilled)
     for b in range(B):

@@ -20,8 +20,9 @@ import pytest
 from conftest import REPO
 from gamma_jax.data.config import cpu_config as cpu_data_config
 from gamma_jax.data.generate import generate_split
-from gamma_jax.data.loader import (epoch_batches, eval_batches, from_arrays, load_dataset, normalize_batch,
-                                   steps_per_epoch)
+from gamma_jax.data.loader import (epoch_batches, epoch_permutation, eval_batches, from_arrays, load_dataset,
+                                   normalize_batch, steps_per_epoch)
+from gamma_jax.data.sample import Sample
 from gamma_jax.data.shards import ShardError, read_shard, write_shard
 from gamma_jax.model.config import NetConfig, SALevel
 from gamma_jax.model.network import ArticulationNet
@@ -92,18 +93,22 @@ def test_loader_stacks_shards_and_names_bad_ones(tiny_data, tmp_path):
 def test_epoch_batches_are_deterministic_and_drop_the_remainder(tiny_data):
     data = load_dataset(tiny_data["train"])
     assert steps_per_epoch(data, 5) == 6
-    first = [b["object"] * 100 + np.arange(5) for b in epoch_batches(data, 5, seed=3, epoch=1)]
-    again = [b["object"] * 100 + np.arange(5) for b in epoch_batches(data, 5, seed=3, epoch=1)]
+    first = [b.points for b in epoch_batches(data, 5, seed=3, epoch=1)]
+    again = [b.points for b in epoch_batches(data, 5, seed=3, epoch=1)]
     assert len(first) == 6 and all((a == b).all() for a, b in zip(first, again))
-    points = [b["points"] for b in epoch_batches(data, 5, seed=3, epoch=1)]
-    resumed = [b["points"] for b in epoch_batches(data, 5, seed=3, epoch=1, start=4)]
+    batch = next(epoch_batches(data, 5, seed=3, epoch=1))
+    order = epoch_permutation(data.num_samples, 3, 1)[:5]  # the rows of the first batch, labels and all
+    np.testing.assert_array_equal(batch.labels.offset, data.arrays["offset"][order])
+    assert batch.points.shape == (5, data.num_points, 3) and batch.weight is None
+    points = first
+    resumed = [b.points for b in epoch_batches(data, 5, seed=3, epoch=1, start=4)]
     assert len(resumed) == 2 and all((a == b).all() for a, b in zip(points[4:], resumed))
-    other = [b["points"] for b in epoch_batches(data, 5, seed=3, epoch=2)]
+    other = [b.points for b in epoch_batches(data, 5, seed=3, epoch=2)]
     assert not all((a == b).all() for a, b in zip(points, other))
     seen = np.concatenate(points).reshape(30, -1)
     assert len(np.unique(seen, axis=0)) == 30  # no sample twice within an epoch
     padded = list(eval_batches(data, 5))
-    assert len(padded) == 7 and padded[-1]["weight"].tolist() == [1, 1, 0, 0, 0]
+    assert len(padded) == 7 and padded[-1].weight.tolist() == [1, 1, 0, 0, 0]
     with pytest.raises(ValueError, match="less than one batch"):
         steps_per_epoch(data, 64)
 
@@ -111,19 +116,19 @@ def test_epoch_batches_are_deterministic_and_drop_the_remainder(tiny_data):
 def test_normalize_batch_puts_clouds_and_targets_in_the_authors_frame(tiny_data):
     data = load_dataset(tiny_data["train"])
     batch = next(epoch_batches(data, 4, seed=0, epoch=0))
-    out = jax.device_get(normalize_batch(batch))
-    extent = out["points"].max(1) - out["points"].min(1)
+    out, centre, scale = jax.device_get(normalize_batch(batch))
+    extent = out.points.max(1) - out.points.min(1)
     np.testing.assert_allclose(extent.max(-1), 1.0, rtol=1e-5)
-    np.testing.assert_allclose(out["points"].max(1) + out["points"].min(1), 0.0, atol=1e-5)
-    scale, centre = out["scale"][:, None, None], out["centre"][:, None, :]
+    np.testing.assert_allclose(out.points.max(1) + out.points.min(1), 0.0, atol=1e-5)
+    scale, centre = scale[:, None, None], centre[:, None, :]
     # centroids and axis feet map like points; directions stay unit vectors
-    np.testing.assert_allclose(out["points"] + out["offset"], (batch["points"] + batch["offset"] - centre) / scale,
-                               atol=1e-5)
-    moving = batch["cls"] > 0
-    np.testing.assert_allclose(out["points"][moving] + out["projection"][moving],
-                               ((batch["points"] + batch["projection"] - centre) / scale)[moving], atol=1e-5)
-    np.testing.assert_array_equal(out["direction"], batch["direction"])
-    assert out["cls"].dtype == np.int32
+    np.testing.assert_allclose(out.points + out.labels.offset,
+                               (batch.points + batch.labels.offset - centre) / scale, atol=1e-5)
+    moving = batch.labels.cls > 0
+    np.testing.assert_allclose(out.points[moving] + out.labels.projection[moving],
+                               ((batch.points + batch.labels.projection - centre) / scale)[moving], atol=1e-5)
+    np.testing.assert_array_equal(out.labels.direction, batch.labels.direction)
+    assert out.labels.cls.dtype == np.int32 and out.labels.instance.dtype == np.int32
 
 
 # ----------------------------------------------------------------------------------------------------- training
@@ -230,10 +235,9 @@ def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp
         load_checkpoint(tmp_path / "nothing")
     # inference with the exported variables reproduces the validation accuracy of the last epoch
     data = load_dataset(config.data.validation_dir)
-    batch = normalize_batch({k: data.arrays[k] for k in ("points", "cls", "instance", "offset", "projection",
-                                                        "direction")})
-    output = ArticulationNet(net_config).apply(variables, batch["points"], train=False)
-    accuracy = float(jnp.mean(jnp.argmax(output.seg_logits, -1) == batch["cls"]))
+    batch, _, _ = normalize_batch(Sample.from_arrays(data.arrays))
+    output = ArticulationNet(net_config).apply(variables, batch.points, train=False)
+    accuracy = float(jnp.mean(jnp.argmax(output.seg_logits, -1) == batch.labels.cls))
     assert accuracy == pytest.approx(summary["val_seg_accuracy"], abs=1e-6)
 
 
@@ -266,8 +270,8 @@ for name, parallel in (("one", Parallel.over(jax.devices()[:1])), ("two", Parall
         state, metrics = step(state, placed, jax.device_put(jax.random.key(1), parallel.replicated),
                               jax.device_put(np.asarray(False), parallel.replicated))
         losses.append(float(metrics["loss"]))
-    result[name] = {"losses": losses, "batch_devices": len(placed["points"].sharding.device_set),
-                    "shard_rows": sorted({s.data.shape[0] for s in placed["points"].addressable_shards}),
+    result[name] = {"losses": losses, "batch_devices": len(placed.points.sharding.device_set),
+                    "shard_rows": sorted({s.data.shape[0] for s in placed.points.addressable_shards}),
                     "param_devices": len(jax.tree.leaves(state.params)[0].sharding.device_set),
                     "params": float(sum(jnp.sum(jnp.abs(p)) for p in jax.tree.leaves(state.params)))}
 try:

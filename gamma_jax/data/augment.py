@@ -8,10 +8,9 @@ Two switches, both frozen dataclass configs:
 - `AugmentConfig`: the paper's training augmentation, in the normalised frame: Gaussian noise (std 0.03) on a random
   5-30% of the points, and a 10% random drop.
 
-A batch is a dict of arrays with a leading batch axis: `points` (B, N, 3) and the per-point labels `cls`, `instance`
-(B, N), `offset`, `projection`, `direction` (B, N, 3) (and `valid` (B, N) if present); any other key passes through.
-Shapes never change: dropped points are refilled by duplicating random kept points, labels and all, so a batch stays
-rectangular and every point keeps its own labels.
+A batch is a `gamma_jax.data.sample.Sample` with a leading batch axis: `points` (B, N, 3) and their `labels`; its
+per-cloud `weight` passes through. Shapes never change: dropped points are refilled by duplicating random kept
+points, labels and all, so a batch stays rectangular and every point keeps its own labels.
 
 Moving a point by `delta` keeps its class and instance; its targets follow so that the quantities the network is
 taught stay put: `p + o` (the part centroid) and `p + v` (the foot on the joint axis, for prismatic parts the axis
@@ -26,7 +25,8 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-POINT_KEYS = ("points", "cls", "instance", "offset", "projection", "direction", "valid")
+from gamma_jax.data.sample import Sample
+
 MIN_DEPTH = 1e-6
 
 
@@ -76,16 +76,14 @@ class AugmentConfig:
         return (self.noise_std > 0 and self.noise_fraction[1] > 0) or self.drop_fraction > 0
 
 
-def displace_points(batch: dict, delta: jax.Array) -> dict:
+def displace_points(batch: Sample, delta: jax.Array) -> Sample:
     """Move the points by `delta` (B, N, 3) and recompute offset / projection so `p + o` and `p + v` stay fixed."""
-    moving = (batch["instance"] > 0)[..., None]
-    axis = batch["direction"]
-    along = jnp.sum(delta * axis, axis=-1, keepdims=True) * axis
-    out = dict(batch)
-    out["points"] = batch["points"] + delta
-    out["offset"] = jnp.where(moving, batch["offset"] - delta, batch["offset"])
-    out["projection"] = jnp.where(moving, batch["projection"] - (delta - along), batch["projection"])
-    return out
+    labels = batch.labels
+    moving = (labels.instance > 0)[..., None]
+    along = jnp.sum(delta * labels.direction, axis=-1, keepdims=True) * labels.direction
+    return batch.replace(points=batch.points + delta, labels=labels.replace(
+        offset=jnp.where(moving, labels.offset - delta, labels.offset),
+        projection=jnp.where(moving, labels.projection - (delta - along), labels.projection)))
 
 
 def dropout_index(key: jax.Array, num_points: int, fraction: float) -> jax.Array:
@@ -102,19 +100,17 @@ def dropout_index(key: jax.Array, num_points: int, fraction: float) -> jax.Array
     return jnp.arange(num_points).at[dropped].set(refill)
 
 
-def resample_points(batch: dict, index: jax.Array) -> dict:
-    """Gather every per-point array of the batch with `index` (B, N): points and their labels move together."""
-    out = dict(batch)
-    for key in POINT_KEYS:
-        if key in batch:
-            out[key] = jnp.take_along_axis(batch[key], index.reshape(index.shape + (1,) * (batch[key].ndim - 2)),
-                                           axis=1)
-    return out
+def resample_points(batch: Sample, index: jax.Array) -> Sample:
+    """Gather the points and every label of the batch with `index` (B, N): points and their labels move together."""
+    def gather(values):
+        return jnp.take_along_axis(values, index.reshape(index.shape + (1,) * (values.ndim - 2)), axis=1)
+
+    return batch.replace(points=gather(batch.points), labels=jax.tree.map(gather, batch.labels))
 
 
-def random_dropout(batch: dict, key: jax.Array, fraction: float) -> dict:
+def random_dropout(batch: Sample, key: jax.Array, fraction: float) -> Sample:
     """Drop `fraction` of each cloud's points and refill them with duplicates of random kept points."""
-    batch_size, num_points = batch["points"].shape[:2]
+    batch_size, num_points = batch.points.shape[:2]
     if int(round(fraction * num_points)) <= 0:
         return batch
     keys = jax.random.split(key, batch_size)
@@ -122,19 +118,19 @@ def random_dropout(batch: dict, key: jax.Array, fraction: float) -> dict:
     return resample_points(batch, index)
 
 
-def depth_noise(batch: dict, key: jax.Array, base: float, quadratic: float) -> dict:
+def depth_noise(batch: Sample, key: jax.Array, base: float, quadratic: float) -> Sample:
     """Move each point along its camera ray so that its depth z changes by N(0, (base + quadratic z^2)^2)."""
-    points = batch["points"]
+    points = batch.points
     depth = jnp.maximum(points[..., 2:3], MIN_DEPTH)
     sigma = base + quadratic * depth**2
     depth_change = sigma * jax.random.normal(key, depth.shape, points.dtype)
     return displace_points(batch, points * (depth_change / depth))
 
 
-def partial_gaussian_noise(batch: dict, key: jax.Array, std: float, fraction: tuple[float, float]) -> dict:
+def partial_gaussian_noise(batch: Sample, key: jax.Array, std: float, fraction: tuple[float, float]) -> Sample:
     """Isotropic noise of `std` on a random subset of each cloud: every point is picked with a per-cloud probability
     drawn uniformly from `fraction`."""
-    points = batch["points"]
+    points = batch.points
     k_frac, k_pick, k_noise = jax.random.split(key, 3)
     share = jax.random.uniform(k_frac, points.shape[:1] + (1,), points.dtype, fraction[0], fraction[1])
     picked = jax.random.uniform(k_pick, points.shape[:2], points.dtype) < share
@@ -142,7 +138,7 @@ def partial_gaussian_noise(batch: dict, key: jax.Array, std: float, fraction: tu
     return displace_points(batch, jnp.where(picked[..., None], noise, 0.0))
 
 
-def apply_sensor(batch: dict, key: jax.Array, config: SensorConfig) -> dict:
+def apply_sensor(batch: Sample, key: jax.Array, config: SensorConfig) -> Sample:
     """Sensor effects on camera-frame clouds (metres); the identity when `config` is off."""
     if not config.enabled:
         return batch
@@ -152,7 +148,7 @@ def apply_sensor(batch: dict, key: jax.Array, config: SensorConfig) -> dict:
     return random_dropout(batch, k_drop, config.dropout)
 
 
-def augment(batch: dict, key: jax.Array, config: AugmentConfig) -> dict:
+def augment(batch: Sample, key: jax.Array, config: AugmentConfig) -> Sample:
     """The paper's training augmentation on normalised clouds; the identity when `config` is off."""
     if not config.enabled:
         return batch

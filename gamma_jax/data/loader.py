@@ -2,9 +2,10 @@
 
 `load_dataset` takes a directory of `shard_*.npz` files (`gamma_jax.data.generate`) or a dict of stacked arrays
 with the shard keys (`gamma_jax.data.online` renders those straight into memory) and keeps what training needs:
-points, cls, instance, offset, projection, direction, plus per-sample category and object indices. Batches come from
-a permutation seeded by (seed, epoch) alone, so a run resumed mid-epoch sees exactly the batches it would have seen.
-Normalisation (the authors' bbox frame) happens on the device, in `normalize_batch`.
+the arrays of a `Sample` (points and their labels, `sample.ARRAY_KEYS`), plus per-sample category and object
+indices. Batches are `Sample`s drawn from a permutation seeded by (seed, epoch) alone, so a run resumed mid-epoch
+sees exactly the batches it would have seen. Normalisation (the authors' bbox frame) happens on the device, in
+`normalize_batch`.
 """
 
 from __future__ import annotations
@@ -19,10 +20,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from gamma_jax.data.normalize import normalize_cloud, normalize_lengths
+from gamma_jax.data.sample import ARRAY_KEYS, Sample
 from gamma_jax.data.shards import ShardError, read_shard
 from gamma_jax.objects.types import ALL_CATEGORIES
 
-POINT_KEYS = ("points", "cls", "instance", "offset", "projection", "direction")
 CAMERA_KEY = "camera_rotation"  # (S, 3, 3) world-from-camera, kept when the source has it (for the input frame)
 DTYPES = {"points": np.float32, "cls": np.int8, "instance": np.int8, "offset": np.float32,
           "projection": np.float32, "direction": np.float32}
@@ -30,8 +31,8 @@ DTYPES = {"points": np.float32, "cls": np.int8, "instance": np.int8, "offset": n
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ArticulationData:
-    """S labelled clouds of N points as stacked host arrays: POINT_KEYS (S, N, ...) plus `category`, `object`
-    (S,) int32 indices into `categories` / `objects`."""
+    """S labelled clouds of N points as stacked host arrays under the shard keys: a Sample's (S, N, ...) plus
+    `category`, `object` (S,) int32 indices into `categories` / `objects`."""
 
     arrays: dict[str, np.ndarray]
     categories: tuple[str, ...]
@@ -66,13 +67,13 @@ def load_shard_dir(directory: str | os.PathLike) -> ArticulationData:
         if parts and shard["points"].shape[1:] != parts[0]["points"].shape[1:]:
             raise ShardError(f"{path}: clouds of {shard['points'].shape[1]} points, but {paths[0]} has "
                              f"{parts[0]['points'].shape[1]}; all shards of a dataset need the same N")
-        parts.append({key: shard[key].astype(DTYPES[key]) for key in POINT_KEYS})
+        parts.append({key: shard[key].astype(DTYPES[key]) for key in ARRAY_KEYS})
         if CAMERA_KEY in shard:
             parts[-1][CAMERA_KEY] = shard[CAMERA_KEY].astype(np.float32)
         samples = shard["points"].shape[0]
         objects += [str(shard["object"])] * samples
         categories += [str(shard["category"])] * samples
-    keys = POINT_KEYS + ((CAMERA_KEY,) if all(CAMERA_KEY in p for p in parts) else ())
+    keys = ARRAY_KEYS + ((CAMERA_KEY,) if all(CAMERA_KEY in p for p in parts) else ())
     arrays = {key: np.concatenate([p[key] for p in parts]) for key in keys}
     return _with_indices(arrays, categories, objects, str(directory))
 
@@ -80,12 +81,12 @@ def load_shard_dir(directory: str | os.PathLike) -> ArticulationData:
 def from_arrays(arrays: Mapping[str, np.ndarray], source: str = "memory") -> ArticulationData:
     """Stacked arrays (S, N, ...) under the shard keys; `category` / `object` may be per-sample (S,) strings, one
     string for all, or absent ('unknown')."""
-    missing = [key for key in POINT_KEYS if key not in arrays]
+    missing = [key for key in ARRAY_KEYS if key not in arrays]
     if missing:
         raise ValueError(f"{source}: arrays lack keys {missing}")
-    stacked = {key: np.asarray(arrays[key]).astype(DTYPES[key], copy=False) for key in POINT_KEYS}
+    stacked = {key: np.asarray(arrays[key]).astype(DTYPES[key], copy=False) for key in ARRAY_KEYS}
     samples, points = stacked["points"].shape[:2]
-    for key in POINT_KEYS:
+    for key in ARRAY_KEYS:
         if stacked[key].shape[:2] != (samples, points):
             raise ValueError(f"{source}: {key} has shape {stacked[key].shape}, points {stacked['points'].shape}")
     if not np.isfinite(stacked["points"]).all():
@@ -139,34 +140,30 @@ def epoch_permutation(num_samples: int, seed: int, epoch: int) -> np.ndarray:
     return np.random.default_rng(np.random.SeedSequence([seed, epoch])).permutation(num_samples)
 
 
-def epoch_batches(data: ArticulationData, batch_size: int, seed: int, epoch: int,
-                  start: int = 0) -> Iterator[dict[str, np.ndarray]]:
-    """Host batches of epoch `epoch` in the order fixed by (seed, epoch), from batch `start` on."""
+def epoch_batches(data: ArticulationData, batch_size: int, seed: int, epoch: int, start: int = 0) -> Iterator[Sample]:
+    """Host batches (Samples of numpy arrays) of epoch `epoch` in the order fixed by (seed, epoch), from batch
+    `start` on."""
     order = epoch_permutation(data.num_samples, seed, epoch)
     for step in range(start, steps_per_epoch(data, batch_size)):
-        index = order[step * batch_size:(step + 1) * batch_size]
-        yield {key: value[index] for key, value in data.arrays.items()}
+        yield Sample.from_arrays(data.arrays, order[step * batch_size:(step + 1) * batch_size])
 
 
-def eval_batches(data: ArticulationData, batch_size: int) -> Iterator[dict[str, np.ndarray]]:
-    """Every sample once, in order; the last batch is padded (repeating sample 0) and `weight` (B,) marks real
-    samples with 1."""
+def eval_batches(data: ArticulationData, batch_size: int) -> Iterator[Sample]:
+    """Every sample once, in order; the last batch is padded (repeating sample 0) and its `weight` (B,) marks the
+    real samples with 1."""
     for begin in range(0, data.num_samples, batch_size):
         index = np.arange(begin, begin + batch_size)
         weight = (index < data.num_samples).astype(np.float32)
-        index = np.where(index < data.num_samples, index, 0)
-        batch = {key: value[index] for key, value in data.arrays.items()}
-        batch["weight"] = weight
-        yield batch
+        yield Sample.from_arrays(data.arrays, np.where(index < data.num_samples, index, 0)).replace(weight=weight)
 
 
 @jax.jit
-def normalize_batch(batch: dict) -> dict:
-    """Clouds into the authors' frame on the device: points centred and scaled, offset / projection divided by the
-    scale, direction unchanged, labels as int32; adds `centre` (B, 3) and `scale` (B,)."""
-    points, centre, scale = normalize_cloud(batch["points"].astype(jnp.float32))
-    out = dict(batch)
-    out.update(points=points, centre=centre, scale=scale, cls=batch["cls"].astype(jnp.int32),
-               instance=batch["instance"].astype(jnp.int32),
-               offset=normalize_lengths(batch["offset"], scale), projection=normalize_lengths(batch["projection"], scale))
-    return out
+def normalize_batch(batch: Sample) -> tuple[Sample, jax.Array, jax.Array]:
+    """(clouds in the authors' frame, centre (B, 3), scale (B,)), on the device: points centred and scaled, offset
+    and projection divided by the scale, direction unchanged, class and instance labels as int32."""
+    points, centre, scale = normalize_cloud(batch.points.astype(jnp.float32))
+    labels = batch.labels
+    labels = labels.replace(cls=labels.cls.astype(jnp.int32), instance=labels.instance.astype(jnp.int32),
+                            offset=normalize_lengths(labels.offset, scale),
+                            projection=normalize_lengths(labels.projection, scale))
+    return batch.replace(points=points, labels=labels), centre, scale

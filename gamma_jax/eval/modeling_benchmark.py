@@ -19,12 +19,11 @@ import jax
 import numpy as np
 
 from gamma_jax.data.augment import SensorConfig, apply_sensor
+from gamma_jax.data.sample import ARRAY_KEYS, Sample
 from gamma_jax.eval.modeling import evaluate_modeling, samples_from_arrays
 from gamma_jax.eval.report import plot_prediction, results_markdown, table_one_markdown, write_results_json
 from gamma_jax.infer.cluster import InferConfig
 from gamma_jax.sim.render import RenderConfig
-
-SENSOR_KEYS = ("points", "cls", "instance", "offset", "projection", "direction")
 
 
 def folder_samples(object_dirs: Sequence[str | Path], states: int, views: int, seed: int, render: RenderConfig,
@@ -51,9 +50,9 @@ def with_sensor(samples: list[dict], sensor: SensorConfig, seed: int) -> list[di
         return samples
     out = []
     for index, sample in enumerate(samples):
-        batch = {key: np.asarray(sample[key])[None] for key in SENSOR_KEYS}
-        noisy = jax.device_get(apply_sensor(batch, jax.random.fold_in(jax.random.key(seed), index), sensor))
-        out.append({**sample, **{key: noisy[key][0] for key in SENSOR_KEYS}})
+        cloud = Sample.from_arrays({key: np.asarray(sample[key])[None] for key in ARRAY_KEYS})
+        noisy = jax.device_get(apply_sensor(cloud, jax.random.fold_in(jax.random.key(seed), index), sensor))
+        out.append({**sample, **{key: value[0] for key, value in noisy.as_arrays().items()}})
     return out
 
 

@@ -8,8 +8,6 @@ whatever masked points hold, predictions or targets, even NaN, reaches neither t
 
 from __future__ import annotations
 
-from typing import Any, Mapping
-
 import flax.struct
 import jax
 import jax.numpy as jnp
@@ -21,16 +19,13 @@ NORM_EPS = 1e-8
 
 @flax.struct.dataclass
 class ArticulationTargets:
-    """Per-point labels: cls (B, N) int in {0, 1, 2}; offset, projection (B, N, 3) normalised; direction unit."""
+    """Per-point labels: cls (B, N) int in {0, 1, 2}; offset, projection (B, N, 3) normalised; direction unit.
+    The training batches' `gamma_jax.sim.labels.PointLabels` have these fields too (and the loss takes them)."""
 
     cls: jax.Array
     offset: jax.Array
     projection: jax.Array
     direction: jax.Array
-
-
-def _target(targets: Any, name: str):
-    return targets[name] if isinstance(targets, Mapping) else getattr(targets, name)
 
 
 def _weighted_mean(values, weights):
@@ -70,13 +65,13 @@ def vector_loss(pred, target, weights):
 
 
 def articulation_loss(output, targets, *, seg_only: bool = False, valid=None):
-    """(total loss, metrics) of a NetOutput against ArticulationTargets (or a mapping with the same keys).
+    """(total loss, metrics) of a NetOutput against ArticulationTargets (or PointLabels: the same fields).
 
     Total = focal + dice (+ offset + projection + direction unless `seg_only`, the authors' first epochs). The
     metrics always hold every part, the segmentation accuracy over valid points, the accuracy over moving points
     and the fraction of moving points.
     """
-    labels = jnp.asarray(_target(targets, "cls")).astype(jnp.int32)
+    labels = jnp.asarray(targets.cls).astype(jnp.int32)
     weights = jnp.ones(labels.shape, jnp.float32) if valid is None else jnp.asarray(valid).astype(jnp.float32)
     logits = jnp.where(weights[..., None] > 0, output.seg_logits.astype(jnp.float32), 0.0)
     focal = focal_loss(logits, labels, weights)
@@ -84,9 +79,9 @@ def articulation_loss(output, targets, *, seg_only: bool = False, valid=None):
     seg = focal + dice
 
     moving = weights * (labels != 0)
-    offset = vector_loss(output.offset, _target(targets, "offset"), moving)
-    projection = vector_loss(output.projection, _target(targets, "projection"), moving)
-    direction = vector_loss(output.direction, _target(targets, "direction"), moving)
+    offset = vector_loss(output.offset, targets.offset, moving)
+    projection = vector_loss(output.projection, targets.projection, moving)
+    direction = vector_loss(output.direction, targets.direction, moving)
     total = seg if seg_only else seg + offset + projection + direction
 
     correct = (jnp.argmax(logits, axis=-1) == labels).astype(jnp.float32)

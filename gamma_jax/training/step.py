@@ -19,11 +19,11 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 from gamma_jax.data.augment import apply_sensor, augment
 from gamma_jax.data.loader import normalize_batch
+from gamma_jax.data.sample import Sample
 from gamma_jax.model.losses import articulation_loss
 from gamma_jax.model.network import ArticulationNet
 from gamma_jax.training.config import TrainConfig
 from gamma_jax.types import NUM_CLASSES
-TARGET_KEYS = ("cls", "offset", "projection", "direction")
 
 
 @struct.dataclass
@@ -62,7 +62,7 @@ class Parallel:
             raise ValueError(f"batch size {batch_size} does not divide over {self.num_devices} devices; "
                              f"use a multiple of {self.num_devices}")
 
-    def put_batch(self, batch: dict) -> dict:
+    def put_batch(self, batch: Sample) -> Sample:
         return jax.device_put(batch, self.batch)
 
 
@@ -102,11 +102,11 @@ def abstract_state(model, tx, num_points, parallel: Parallel) -> TrainState:
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=parallel.replicated), shapes)
 
 
-def prepare_batch(batch: dict, key: jax.Array, config: TrainConfig, train: bool) -> dict:
+def prepare_batch(batch: Sample, key: jax.Array, config: TrainConfig, train: bool) -> Sample:
     """Camera-frame batch -> sensor effects (if on) -> authors' normalisation -> training augmentation (if train)."""
     k_sensor, k_augment = jax.random.split(key)
     batch = apply_sensor(batch, k_sensor, config.sensor)
-    batch = normalize_batch(batch)
+    batch, _, _ = normalize_batch(batch)
     return augment(batch, k_augment, config.augment) if train else batch
 
 
@@ -124,16 +124,15 @@ def make_train_step(model: ArticulationNet, tx: optax.GradientTransformation, co
     """jitted `(state, batch, base_key, seg_only) -> (state, metrics)`; `seg_only` is a traced bool, so the
     segmentation-only epochs and the full loss share one compiled program."""
 
-    def step(state: TrainState, batch: dict, base_key: jax.Array, seg_only: jax.Array):
+    def step(state: TrainState, batch: Sample, base_key: jax.Array, seg_only: jax.Array):
         key = jax.random.fold_in(base_key, state.step)
         k_data, k_dropout = jax.random.split(key)
         batch = prepare_batch(batch, k_data, config, train=True)
-        targets = {k: batch[k] for k in TARGET_KEYS}
 
         def loss_fn(params):
-            output, updates = model.apply({"params": params, "batch_stats": state.batch_stats}, batch["points"],
+            output, updates = model.apply({"params": params, "batch_stats": state.batch_stats}, batch.points,
                                           train=True, rngs={"dropout": k_dropout}, mutable=["batch_stats"])
-            full_loss, parts = articulation_loss(output, targets, seg_only=False)
+            full_loss, parts = articulation_loss(output, batch.labels, seg_only=False)
             return jnp.where(seg_only, parts["seg_loss"], full_loss), (parts, updates)
 
         (loss, (parts, updates)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
@@ -151,24 +150,24 @@ def make_train_step(model: ArticulationNet, tx: optax.GradientTransformation, co
 
 def make_eval_step(model: ArticulationNet, config: TrainConfig, parallel: Parallel) -> Callable:
     """jitted `(state, batch) -> sums`: loss parts summed over the real samples (each cloud's loss on its own, so
-    padding samples, `batch["weight"] == 0`, change nothing), their count, and the class confusion matrix. No
+    padding samples, `batch.weight == 0`, change nothing), their count, and the class confusion matrix. No
     augmentation; the sensor effects of `config.sensor` (off by default) apply, with a fixed key."""
 
-    def step(state: TrainState, batch: dict):
+    def step(state: TrainState, batch: Sample):
         batch = prepare_batch(batch, jax.random.key(0), config, train=False)
-        output = model.apply({"params": state.params, "batch_stats": state.batch_stats}, batch["points"],
+        output = model.apply({"params": state.params, "batch_stats": state.batch_stats}, batch.points,
                              train=False)
-        weight = batch["weight"]
+        weight = batch.weight
 
         def one_cloud(out, targets):
             add_batch = lambda x: x[None]  # noqa: E731
             return articulation_loss(jax.tree.map(add_batch, out), jax.tree.map(add_batch, targets),
                                      seg_only=False)[1]
 
-        parts = jax.vmap(one_cloud)(output, {k: batch[k] for k in TARGET_KEYS})
+        parts = jax.vmap(one_cloud)(output, batch.labels)
         sums = {k: jnp.sum(v * weight) for k, v in parts.items() if k == "loss" or k.endswith("_loss")}
         sums["count"] = jnp.sum(weight)
-        sums["confusion"] = confusion_matrix(output.seg_logits, batch["cls"], weight)
+        sums["confusion"] = confusion_matrix(output.seg_logits, batch.labels.cls, weight)
         return sums
 
     return jax.jit(step, in_shardings=(parallel.replicated, parallel.batch), out_shardings=parallel.replicated)
