@@ -74,7 +74,7 @@ def write_manipulation_report(results: dict, out_json: str | Path, command: str 
              f"{results['n_trials']} trials on {results['objects']} objects "
              f"({results['trials_per_task_and_object']} a task and object), {results['physics_steps']} physics steps, "
              f"{results['trials_per_minute']:.1f} whole-pipeline trials/min.", "",
-             "| task | success % (|q_T - goal| <= 0.15 Delta) | moved % (Where2Act) | normalised distance | trials |",
+             "| task | success % (q_T within 0.15 Delta of the goal) | moved % (Where2Act) | normalised distance | trials |",
              "|---|---|---|---|---|"]
     for task, m in results["per_task"].items():
         lines.append(f"| {task} | {m['success_rate']:.1f} | {m['moved_rate']:.1f} | {m['normalised_distance']:.2f} | "
