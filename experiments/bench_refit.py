@@ -1,14 +1,15 @@
 """Speed (and accuracy) of one jitted, vmapped refit (`gamma_jax.manip.refit.refit_batch`) at several batch sizes.
 
     python experiments/bench_refit.py --out experiments/results/bench_refit_cpu [--config cpu|gpu]
-        [--batches 1 64 1024] [--points 48] [--repeats 3]
+        [--batches 1 64 1024] [--points 48] [--repeats 3] [--batch-chunk K]
 
 Trials are synthetic and half doors, half drawers: a trial-long buffer of `--points` grasp-point positions (doors: a
 grasp point 0.3-0.5 m from a near-vertical hinge opened 30-70 deg; drawers: 10-20 cm along a near-horizontal
 slide), 2 mm RMS noise, the prior joint 20 deg and 10 cm off (the joint type right). Each batch size is compiled
 once (reported apart), then timed over `--repeats` calls (median). Accuracy (axis error before / after, the
 revolute origin error, the type kept) is measured on the largest batch. Writes bench_refit.json and bench_refit.md
-(device, date, commit, config, command).
+(device, date, commit, config, command); with `--batch-chunk K` (overriding the preset's `batch_chunk`: 0 vmaps the
+whole batch, K > 0 vmaps K trials at a time) bench_refit_chunkK.json / .md.
 """
 
 from __future__ import annotations
@@ -106,7 +107,9 @@ def markdown(report: dict) -> str:
              f"Commit `{report['commit']}`. Config `{report['config_name']}`: {cfg['steps']} Adam steps a fit, the "
              f"Hungarian every {cfg['assign_every']} (so {cfg['steps'] // cfg['assign_every']} solves a fit), "
              f"L = {cfg['num_plan_points']} planned points, H = {report['points']} actual points a trial, "
-             f"type re-decision {'on (two fits a trial)' if cfg['redecide_type'] else 'off'}.", "",
+             f"type re-decision {'on (two fits a trial)' if cfg['redecide_type'] else 'off'}, batches "
+             + (f"vmapped {cfg['batch_chunk']} trials at a time." if cfg.get("batch_chunk") else "vmapped whole.")
+             + "", "",
              f"Host: {report['cpu_count']} CPU cores; 1-minute load average before / after each batch "
              f"{', '.join(f'{x:.1f}' for x in report['load_average_1min'])} (other work shared the machine).", "",
              "| batch | compile + first call (s) | median call (s) | trials/s | ms a trial |", "|---|---|---|---|---|"]
@@ -133,8 +136,11 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=48, help="H, actual points a trial")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--batch-chunk", type=int, default=None, help="override the preset's batch_chunk")
     args = parser.parse_args()
     config = getattr(RefitConfig, args.config)()
+    if args.batch_chunk is not None:
+        config = dataclasses.replace(config, batch_chunk=args.batch_chunk)
     rows, last, load = [], None, [os.getloadavg()[0]]
     for batch in args.batches:
         row, trials, result = time_batch(config, batch, args.points, args.repeats if batch < 1024 else 1, args.seed)
@@ -149,8 +155,9 @@ def main() -> None:
               "accuracy_batch": last[0], "accuracy": accuracy(last[1], last[2])}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench_refit.json").write_text(json.dumps(report, indent=1) + "\n")
-    (out / "bench_refit.md").write_text(markdown(report))
+    name = "bench_refit" if args.batch_chunk is None else f"bench_refit_chunk{args.batch_chunk}"
+    (out / f"{name}.json").write_text(json.dumps(report, indent=1) + "\n")
+    (out / f"{name}.md").write_text(markdown(report))
     print(markdown(report))
 
 

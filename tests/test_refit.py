@@ -20,7 +20,7 @@ H = 60  # a trial-long buffer: three 20-point segments
 # the optimiser's), so the door trials use 1 mm (worst of 16: 0.74 deg); drawers 2 mm.
 NOISE_RMS = {JointType.REVOLUTE: 0.001, JointType.PRISMATIC: 0.002}
 RADIUS = 0.4  # grasp point to hinge
-CONFIG = RefitConfig.cpu()
+CONFIG = RefitConfig()  # vmaps the whole batch (the cpu preset maps it 8 trials at a time)
 
 
 def _unit(v):

@@ -76,6 +76,7 @@ class RefitConfig:
     switch_to_revolute: float = 0.7  # ... a circle kept when its loss < this x the line's (circles overfit lines)
     switch_abs: float = 1e-4  # ... and lower by at least this (length units)
     max_radius_factor: float = 20.0  # revolute alternative refused when its circle is this x wider than the chord
+    batch_chunk: int = 0  # refit_batch: 0 vmaps the whole batch; k > 0 vmaps k trials at a time (lax.map)
 
     def __post_init__(self):
         checks = {"steps": self.steps >= 1, "learning_rate": self.learning_rate > 0,
@@ -84,7 +85,7 @@ class RefitConfig:
                   "span_margin": self.span_margin >= 0, "min_motion": self.min_motion >= 0,
                   "switch_to_prismatic": 0 < self.switch_to_prismatic <= 1,
                   "switch_to_revolute": 0 < self.switch_to_revolute <= 1, "switch_abs": self.switch_abs >= 0,
-                  "max_radius_factor": self.max_radius_factor > 0}
+                  "max_radius_factor": self.max_radius_factor > 0, "batch_chunk": self.batch_chunk >= 0}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"RefitConfig.{name} = {getattr(self, name)!r} is invalid"
@@ -92,8 +93,9 @@ class RefitConfig:
 
     @classmethod
     def cpu(cls) -> "RefitConfig":
-        """The 2-core CPU preset (the defaults): 400 steps, the Hungarian every 10th, L = 128 (H <= 106)."""
-        return cls()
+        """The 2-core CPU preset: the defaults (400 steps, the Hungarian every 10th, L = 128 so H <= 106), batches
+        vmapped 8 trials at a time (64 trials: 104 ms a trial against 161 ms vmapped whole, 2-core CPU)."""
+        return cls(batch_chunk=8)
 
     @classmethod
     def gpu(cls) -> "RefitConfig":
@@ -288,7 +290,15 @@ refit_jit = jax.jit(refit, static_argnames=("config",))
 @functools.partial(jax.jit, static_argnames=("config",))
 def refit_batch(joints: JointEstimate, start_points: jax.Array, actual_points: jax.Array,
                 valid: jax.Array | None = None, config: RefitConfig = RefitConfig()) -> RefitResult:
-    """`refit` vmapped over a batch of trials (every field with a leading batch axis B), jitted."""
+    """`refit` vmapped over a batch of trials (every field with a leading batch axis B), jitted.
+
+    `config.batch_chunk = k > 0` runs k trials at a time instead (`lax.map`): the Hungarian solver's while loop runs
+    as long as its slowest trial, and a CPU gains nothing from wide vectors, so small chunks are faster there.
+    """
     if valid is None:
         valid = jnp.ones(actual_points.shape[:-1], bool)
-    return jax.vmap(functools.partial(refit, config=config))(joints, start_points, actual_points, valid)
+    one = functools.partial(refit, config=config)
+    if config.batch_chunk:
+        return jax.lax.map(lambda trial: one(*trial), (joints, start_points, actual_points, valid),
+                           batch_size=config.batch_chunk)
+    return jax.vmap(one)(joints, start_points, actual_points, valid)
