@@ -9,6 +9,9 @@ trial of a batch runs the same controls (the throughput does not depend on them)
 the median of `--repeats` timed calls after a warm-up call (MJX compile time reported separately). Physics steps/s =
 batch x control steps x substeps / time. `opened` = fraction of trials whose drawer opened >= 60 % of the pull.
 Writes JSON (config, commit, device, date) and a markdown table; `--tag` names the files.
+
+Every MJX batch size is its own compile (tens of seconds on a GPU, minutes on the 2-core CPU): within a 10-minute
+command run one seed at a time (`--seeds 8`, then `--seeds 18 --tag ...`).
 """
 
 from __future__ import annotations

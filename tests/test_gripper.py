@@ -37,7 +37,8 @@ def gscene(tmp_path_factory):
                                           ("kp_rotation", -5.0), ("grip_force", 0.0), ("dampratio", -0.1),
                                           ("timestep", 0.0), ("control_substeps", 0), ("condim", 2),
                                           ("cone", "square"), ("impratio", 0.5), ("tcp_depth", 0.06),
-                                          ("palm_size", (0.2, 0.0, 0.05)), ("contact_solimp", (0.99, 0.9, 0.001))])
+                                          ("palm_size", (0.2, 0.0, 0.05)), ("contact_solimp", (0.99, 0.9, 0.001)),
+                                          ("max_contact_points", 0), ("max_geom_pairs", -2)])
 def test_bad_config_names_the_field(field, value):
     with pytest.raises(GripperConfigError, match=field):
         GripperConfig(**{field: value})
@@ -72,6 +73,9 @@ def test_model_layout(gscene):
     assert all(model.geom_type[p] == mujoco.mjtGeom.mjGEOM_BOX and model.geom_friction[p, 0] == 4.0 for p in pads)
     bodies = {model.geom_bodyid[h] for h in hand}
     assert all(model.body_gravcomp[b] == 1.0 for b in bodies)
+    cap = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "max_contact_points")
+    assert cap >= 0 and model.numeric_data[model.numeric_adr[cap]] == gscene.config.max_contact_points
+    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "max_geom_pairs") < 0  # off by default
 
 
 def test_hand_angles_round_trip_and_match_the_site(gscene):

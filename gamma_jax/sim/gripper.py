@@ -50,6 +50,12 @@ Layout (every choice and why):
   and >= 90 % of the pull at 0.005, 0.0075, 0.01, 0.0125 and 0.015; at 0.02 (1 substep) the pads pass through
   handles. 0.01 keeps a 1.5x margin for real CAD hulls. The cpu preset runs 20 Newton iterations, the gpu preset 6
   (/ 8 line search, as mujoco_playground's PandaOpenCabinet); both gave the same results on the 10 cabinets.
+- MJX contact budget: MJX evaluates every possible hand-object pair each step and gives each its fixed contact slots
+  (box-box: 8), all of them constraint rows in the solver: 3 hand boxes x 36 cabinet boxes = 432 slots. The MJCF
+  numeric `max_contact_points` = 32 (native MuJoCo ignores it) keeps the 32 most penetrating: one batched MJX step
+  (16 trials, 2-core CPU) 682 -> 59 ms, compile 157 -> 80 s, the 8 real contacts of a grasp kept. `max_geom_pairs`
+  (a bounding-sphere cull before collision) is off: on that cabinet a cap of 16 kept the big carcass panels (large
+  bounding spheres) and dropped the pad-handle pairs, so the hand grasped nothing.
 - `scene.sample_states` samples the hand's unlimited hinges over a full turn like any other joint: set the hand's
   entries with `rollout.initial_state(..., hand_qpos=primitives.start_qpos(...))`.
 """
@@ -112,6 +118,8 @@ class GripperConfig:
     iterations: int = 10
     ls_iterations: int = 10
     control_substeps: int = 2  # physics steps per control step (50 Hz control at dt 0.01)
+    max_contact_points: int = 32  # MJX only (native ignores it): keep the most penetrating contacts; -1 keeps all
+    max_geom_pairs: int = -1  # MJX only: bounding-sphere cull of a collision function's pairs; -1 off (see above)
 
     def __post_init__(self):
         positive = ("finger_travel", "finger_length", "finger_width", "finger_thickness", "tcp_depth", "hand_mass",
@@ -140,6 +148,10 @@ class GripperConfig:
             raise GripperConfigError(f"GripperConfig.cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
         if not (math.isfinite(self.impratio) and self.impratio >= 1):
             raise GripperConfigError(f"GripperConfig.impratio must be >= 1, got {self.impratio!r}")
+        for name in ("max_contact_points", "max_geom_pairs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value == 0 or value < -1:
+                raise GripperConfigError(f"GripperConfig.{name} must be -1 (off) or a positive integer, got {value!r}")
         for name in ("iterations", "ls_iterations", "control_substeps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -179,6 +191,9 @@ def add_gripper(config: GripperConfig = GripperConfig()) -> SpecExtra:
         if floor is not None:
             floor.contype, floor.conaffinity = 0, 0
         _add_hand(spec, config)
+        for name in ("max_contact_points", "max_geom_pairs"):  # read by MJX's collision driver
+            if getattr(config, name) > 0:
+                spec.add_numeric(name=name, data=[float(getattr(config, name))])
         for name in object_joints:
             spec.add_sensor(name=f"{PREFIX}obs_{name}", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
                             objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
