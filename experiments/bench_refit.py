@@ -2,6 +2,7 @@
 
     python experiments/bench_refit.py --out experiments/results/bench_refit_cpu [--config cpu|gpu]
         [--batches 1 64 1024] [--points 48] [--repeats 3] [--batch-chunk K]
+    python experiments/bench_refit.py --out experiments/results/bench_refit_cpu --figure   # the figure only
 
 Trials are synthetic and half doors, half drawers: a trial-long buffer of `--points` grasp-point positions (doors: a
 grasp point 0.3-0.5 m from a near-vertical hinge opened 30-70 deg; drawers: 10-20 cm along a near-horizontal
@@ -9,7 +10,9 @@ slide), 2 mm RMS noise, the prior joint 20 deg and 10 cm off (the joint type rig
 once (reported apart), then timed over `--repeats` calls (median). Accuracy (axis error before / after, the
 revolute origin error, the type kept) is measured on the largest batch. Writes bench_refit.json and bench_refit.md
 (device, date, commit, config, command); with `--batch-chunk K` (overriding the preset's `batch_chunk`: 0 vmaps the
-whole batch, K > 0 vmaps K trials at a time) bench_refit_chunkK.json / .md.
+whole batch, K > 0 vmaps K trials at a time) bench_refit_chunkK.json / .md. `--figure` instead runs a kinematic
+receding-horizon loop (a door whose grasp point follows the true arc wherever the plan pulls it, 1 mm noise; no
+physics) and writes refits_door.png / refits_door.json: the planned arcs converging onto the true arc.
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from gamma_jax.kinematics import axis_angle_error_deg, joint_trajectory, line_distance, rodrigues
-from gamma_jax.manip.refit import RefitConfig, refit_batch
+from gamma_jax.manip import planner
+from gamma_jax.manip.plot import plot_refits, refit_errors
+from gamma_jax.manip.refit import RefitConfig, refit_batch, refit_jit
 from gamma_jax.manip.types import JointEstimate
 from gamma_jax.provenance import device_description, git_commit
 from gamma_jax.types import JointType
@@ -128,6 +133,41 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def receding_horizon_figure(out: Path, segments: int = 4, horizon: int = 10, seed: int = 0) -> dict:
+    """Plan, follow the true door for H steps, refit on every point so far, replan; write the PNG and JSON."""
+    rng = np.random.default_rng(seed)
+    true = JointEstimate.create("revolute", [0.0, 0.0, 1.0], [0.0, 0.0, 0.5])
+    prior = JointEstimate.create("revolute", np.asarray(rodrigues(np.array([1.0, 0.0, 0.0]), np.radians(15.0)))[:, 2],
+                                 [0.06, -0.03, 0.5])
+    start = np.array([0.0, 0.45, 0.9], np.float32)
+    goal = np.radians(60.0)
+    psi, point, rotation = prior, jnp.asarray(start), jnp.eye(3)
+    buffer, valid = np.zeros((segments * horizon, 3), np.float32), np.zeros(segments * horizon, bool)
+    plans = []
+    for segment in range(segments):
+        plan = planner.replan(psi, start, point, rotation, goal, horizon * (segments - segment))
+        plans.append(plan)
+        head = planner.plan_head(plan, horizon)
+        # The part moves only along its true arc: the grasp point goes where the true joint puts the waypoint.
+        reached = planner.joint_progress(true, start, head.points)
+        actual = np.asarray(joint_trajectory(true.joint_type, start[None], true.axis, true.origin, reached))[:, 0]
+        actual = actual + rng.normal(scale=1e-3 / np.sqrt(3), size=actual.shape)
+        buffer[segment * horizon:(segment + 1) * horizon], valid[segment * horizon:(segment + 1) * horizon] = \
+            actual, True
+        psi = refit_jit(psi, start, buffer, valid, config=RefitConfig()).joint
+        point, rotation = jnp.asarray(actual[-1]), head.rotations[-1]
+    plans.append(planner.replan(psi, start, point, rotation, goal, horizon))
+    axis_err, origin_err = refit_errors(plans, true)
+    png = plot_refits(plans, buffer, true, out / "refits_door.png", start_point=start, true_displacement=goal,
+                      title="kinematic door (hinge 0.45 m away, prior 15 deg / 6.7 cm off), 4 segments of 10 steps")
+    report = {"axis_err_deg_per_plan": axis_err.tolist(), "origin_err_m_per_plan": origin_err.tolist(),
+              "final_angle_deg": float(np.degrees(planner.joint_progress(true, start, buffer[-1]))),
+              "goal_deg": 60.0, "segments": segments, "horizon": horizon, "seed": seed, "png": png.name,
+              "commit": git_commit(), "device": device_description(), "command": "python " + " ".join(sys.argv)}
+    (out / "refits_door.json").write_text(json.dumps(report, indent=1) + "\n")
+    return report
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
@@ -137,7 +177,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--batch-chunk", type=int, default=None, help="override the preset's batch_chunk")
+    parser.add_argument("--figure", action="store_true", help="only the kinematic receding-horizon figure")
     args = parser.parse_args()
+    if args.figure:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        print(json.dumps(receding_horizon_figure(out), indent=1))
+        return
     config = getattr(RefitConfig, args.config)()
     if args.batch_chunk is not None:
         config = dataclasses.replace(config, batch_chunk=args.batch_chunk)
