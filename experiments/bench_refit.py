@@ -127,7 +127,8 @@ def markdown(report: dict) -> str:
               f"doors median {acc['door_axis_err_deg_after_median']:.2f} (p90 "
               f"{acc['door_axis_err_deg_after_p90']:.2f}), drawers median {acc['drawer_axis_err_deg_after_median']:.2f}"
               f" (p90 {acc['drawer_axis_err_deg_after_p90']:.2f}); door origin (axis-line distance) median "
-              f"{100 * acc['door_origin_err_m_after_median']:.2f} cm (p90 {100 * acc['door_origin_err_m_after_p90']:.2f});"
+              f"{100 * acc['door_origin_err_m_after_median']:.2f} cm "
+              f"(p90 {100 * acc['door_origin_err_m_after_p90']:.2f});"
               f" type kept: doors {100 * acc['door_type_kept_rate']:.1f} %, drawers "
               f"{100 * acc['drawer_type_kept_rate']:.1f} %."]
     return "\n".join(lines) + "\n"

@@ -23,9 +23,9 @@ Choices (what the paper leaves open)
 - Points: pass every grasp-point position recorded since the trial's start (a fixed-size buffer padded with
   `valid = False`) and the trial's start point. Points fix a circle's plane badly about its chord (a tilt there
   moves an arc's points by its sagitta only): with 2 mm RMS noise an optimal least-squares circle fit gets
-  (median / p90 axis error) 2.3 / 5.9 deg from a 35 deg arc of 30 points at 0.4 m, 0.6 / 1.3 deg from 70 deg
-  of 40; this refit's L1 loss is at its own floor after ~400 steps (1000 give the same axes). So a trial-long arc, not one
-  10-30 deg segment, is what gets a door's axis to ~1 deg. One segment's points also work.
+  (median / p90 axis error) 1.3 / 3.5 deg from a 35 deg arc of 30 points at 0.4 m, 0.3 / 0.65 deg from 70 deg of
+  40 (2 mm on each axis: 2.3 / 5.9 and 0.6 / 1.3). This refit's L1 loss is at its own floor after ~400 steps
+  (1000 give the same axes). So a trial-long arc, not one 10-30 deg segment, is what gets a door's axis to ~1 deg.
 - Joint type (`redecide_type`): the given type is fitted from the given psi; the other moving type from the data
   (prismatic: the chord from the start to the farthest point; revolute: the circle through the start, a middle and
   the farthest point, refused beyond `max_radius_factor` x the chord), oriented so that the recorded motion has
