@@ -45,7 +45,7 @@ class MjxEnv:
     def reset(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array | None = None, *, forward: bool = True) -> State:
         """State at qpos (nq,) / qvel (nv,), time 0. `forward` evaluates kinematics and sensors (mjx.forward) so
         `obs` is the initial observation; without it `obs` is zeros until the first step (the batched rollout skips
-        it: mjx.step runs forward itself, and a second forward graph would double the compile time)."""
+        it: mjx.step runs forward itself, and a separate forward would be a second large graph to compile)."""
         data = mjx.make_data(self.mjx_model)
         data = data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype),
                             qvel=jnp.zeros_like(data.qvel) if qvel is None else jnp.asarray(qvel, data.qvel.dtype))
@@ -72,8 +72,9 @@ class MjxEnv:
 class MjxRollout:
     """(qpos, qvel, controls) -> Trajectory: jit(vmap) of `MjxEnv.rollout` over the batch axis.
 
-    The mjx.Model goes in as a jit argument, not a closure constant: XLA folds captured constants, which made the
-    CPU compile of the scene markedly slower."""
+    The mjx.Model goes in as a jit argument, not a closure constant: its arrays are traced rather than folded into
+    the program, and one compiled program serves any model of the same layout (e.g. other masses or frictions).
+    Each batch size and horizon T is its own compile."""
 
     def __init__(self, gscene: GripperScene, seed: int = 0):
         self.gscene = gscene
