@@ -90,7 +90,7 @@ def push_contact_controls(contact, rotation, gscene: GripperScene, depth: float,
     """Closed hand from the pre-contact pose to fingertips `depth` past `contact`: (T_grasp, 7), T as a grasp."""
     target = push_tcp(contact, rotation, gscene, depth)
     ctrl = primitives.grasp_controls(target, rotation, 0.0, gscene.config, timing)
-    return ctrl.at[:, 6].set(0.0)
+    return ctrl.at[:, 6].set(gscene.config.closed_opening)
 
 
 def push_tcp(contact, rotation, gscene: GripperScene, depth: float):
@@ -173,7 +173,8 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
                         .sum(axis=1))
         steps = timing.steps(max(length / config.speed, config.min_segment_s), gscene.config)
         ref_angles = np.asarray(qpos)[:, gscene.hand_qpos[3:6]]  # the hinge angles the hand holds now
-        ctrl = jax.vmap(lambda p, r, a: primitives.path_controls(p, r, steps, opening=0.0, reference_angles=a))(
+        closed = gscene.config.closed_opening  # below zero: the grip servo squeezes at its full force cap
+        ctrl = jax.vmap(lambda p, r, a: primitives.path_controls(p, r, steps, opening=closed, reference_angles=a))(
             tcp_path, hand_rot, ref_angles)
         traj = engine(qpos, qvel, np.asarray(ctrl))
         qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
