@@ -1,0 +1,1 @@
+"""Tests of gamma_jax.training."""
