@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import REPO  # the checkout's root, wherever the importing file sits
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("GAMMA_JAX_CACHE", str(REPO / ".cache"))
 
 import jax  # noqa: E402

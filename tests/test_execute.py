@@ -14,7 +14,7 @@ from gamma_jax.manip.types import JointEstimate, stack
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
 from gamma_jax.sim.rollout import make_rollout
-from test_rollout import door_object, handle_grasp
+from tests.helpers.cabinets import door_object, handle_grasp
 
 START, DELTA = 0.1, math.radians(45)
 

@@ -12,7 +12,7 @@ from gamma_jax.eval.modeling import evaluate_modeling, iter_shard_samples, oracl
 from gamma_jax.eval.report import (PAPER_GAMMA, plot_prediction, results_markdown, table_one_markdown,
                                    write_results_json)
 from gamma_jax.infer import ArticulationEstimate, InferConfig, PartEstimate, empty_estimate
-from test_infer import synthetic_scene
+from tests.helpers.synthetic import synthetic_scene
 
 N = 100
 DOOR = np.arange(0, 30)  # part 1: revolute about +z through (1, 0, 0)

@@ -17,34 +17,22 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import REPO
-from gamma_jax.data.config import cpu_config as cpu_data_config
 from gamma_jax.data.generate import generate_split
 from gamma_jax.data.loader import (epoch_batches, epoch_permutation, eval_batches, from_arrays, load_dataset,
                                    normalize_batch, steps_per_epoch)
 from gamma_jax.data.sample import Sample
 from gamma_jax.data.shards import ShardError, read_shard, write_shard
-from gamma_jax.model.config import NetConfig, SALevel
 from gamma_jax.model.network import ArticulationNet
-from gamma_jax.sim.camera import Intrinsics
 from gamma_jax.configs import from_dict, names, to_dict
 from gamma_jax.training.checkpoint import load_checkpoint, read_record
-from gamma_jax.training.config import ConfigMismatchError, DataSource, TrainConfig, default_recipe
-from gamma_jax.training.config import cpu_config as cpu_train_config
+from gamma_jax.training.config import ConfigMismatchError, TrainConfig, default_recipe
 from gamma_jax.training.config import get_config as get_train_config
 from gamma_jax.training.loop import fit
 from gamma_jax.training.progress import ConsoleProgress
 from gamma_jax.training.run import train
 from gamma_jax.training.step import learning_rate_schedule
-
-
-def tiny_data_config():
-    """One object a category, 4 states x 2 views, 64x64 rays -> 512 points: 32 clouds a split."""
-    cfg = cpu_data_config()
-    render = dataclasses.replace(cfg.render, intrinsics=Intrinsics(64, 64), num_points=512)
-    return dataclasses.replace(cfg, render=render, states=4, views=2,
-                               objects_per_category={"train": 1, "validation": 1, "unseen-instances": 1,
-                                                     "unseen-categories": 1})
+from tests.helpers import REPO
+from tests.helpers.tiny import tiny_data_config, tiny_net, tiny_train_config
 
 
 @pytest.fixture(scope="session")
@@ -132,23 +120,6 @@ def test_normalize_batch_puts_clouds_and_targets_in_the_authors_frame(tiny_data)
 
 
 # ----------------------------------------------------------------------------------------------------- training
-
-def tiny_net():
-    """Two SA levels on 512 points: compiles in seconds on the CPU."""
-    return NetConfig(name="test", num_points=512, head_width=32, dropout=0.1,
-                     sa_levels=(SALevel(64, (0.1, 0.2), (8, 16), ((16, 16), (16, 16))),
-                                SALevel(16, (0.2, 0.4), (8, 16), ((32, 32), (32, 32)))),
-                     fp_mlps=((32,), (32, 32)))
-
-
-def tiny_train_config(data_dirs, **changes):
-    data = DataSource(preset="cpu", train_dir=data_dirs["train"], validation_dir=data_dirs["validation"],
-                      generate_missing=False)
-    base = dataclasses.replace(cpu_train_config(), name="test", data=data, batch_size=4, epochs=8,
-                               seg_only_epochs=1, warmup_epochs=1.0, learning_rate=3e-3, checkpoint_every=5,
-                               seed=7)
-    return dataclasses.replace(base, **changes)
-
 
 @pytest.fixture(scope="module")
 def trained(tiny_data, tmp_path_factory):
@@ -250,8 +221,7 @@ def test_missing_data_is_reported_with_the_command_to_make_it(tmp_path):
 SHARDED = r"""
 import json, sys
 import jax, jax.numpy as jnp, numpy as np
-sys.path.insert(0, "tests")
-from test_train import tiny_net, tiny_train_config
+from tests.helpers.tiny import tiny_net, tiny_train_config
 from gamma_jax.data.loader import epoch_batches, load_dataset
 from gamma_jax.model.network import ArticulationNet
 from gamma_jax.training.step import Parallel, create_state, make_optimizer, make_train_step

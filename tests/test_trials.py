@@ -11,7 +11,7 @@ from gamma_jax.objects.mjcf import convert
 from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
 from gamma_jax.sim.rollout import make_rollout
 from gamma_jax.types import JointType
-from test_rollout import drawer_object, handle_grasp
+from tests.helpers.cabinets import drawer_object, handle_grasp
 
 CONFIG = TrialConfig(prismatic_fraction=0.12, speed=0.2, waypoints=8)
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO
+from tests.helpers import REPO
 
 
 def _build_wheel(tmp_path: Path) -> Path:
