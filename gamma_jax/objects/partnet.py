@@ -28,6 +28,9 @@ Rules, in the order they are applied:
 - Labels come from semantics.txt ("link_name joint_kind label"; names with spaces are matched against the URDF's
   link names); a link it does not list takes its label from mobility_v2.json, else "body"; without semantics.txt
   every label comes from mobility_v2.json. Link and joint names with whitespace get '_' instead (noted).
+- semantics.txt naming links the URDF lacks: a MissingSemanticLinksWarning (folder, file, names), and every link
+  neither label file labels becomes a "door" / "drawer" when a revolute / prismatic joint with a real range moves
+  it and it is large (partnet_fallback.py states the thresholds), so the object keeps its movable parts.
 - Scale: native by default; `scale` multiplies, `target_diagonal` sets the bounding-box diagonal. Finally the
   object is put on the floor (ArticulatedObject.on_floor).
 Non-fatal repairs are collected as notes (load_partnet_with_notes); anything unreadable raises ObjectFormatError.
@@ -44,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gamma_jax.objects.partnet_fallback import joint_parts, warn_missing_links
 from gamma_jax.objects.partnet_geometry import link_pieces
 from gamma_jax.objects.partnet_meta import SEMANTIC_KINDS, cross_check_mobility, read_labels, read_meta, read_mobility
 from gamma_jax.objects.types import ArticulatedObject, Joint, Link, Piece, movable_label_family
@@ -86,6 +90,11 @@ def load_partnet_with_notes(folder: str | os.PathLike, *, scale: float | None = 
     obj = ArticulatedObject(name, category, tuple(links), tuple(joints), source=str(folder))
     if not any(link.pieces for link in obj.links):
         raise ObjectFormatError(f"{model.path}: no link has any geometry")
+    urdf_links = {link.name for link in model.links}
+    missing = [link for link in labels if link not in urdf_links]
+    if missing:
+        warn_missing_links(folder, missing)
+        obj = joint_parts(obj, {link.name for link in obj.links if link.name not in labels}, notes)
     if scale is not None:
         obj = obj.transformed(np.eye(4), scale)
     elif target_diagonal is not None:
