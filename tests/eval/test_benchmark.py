@@ -80,6 +80,7 @@ def test_sensor_switch(samples):
         assert 0.0 < np.median(np.linalg.norm(dirty["points"] - clean["points"], axis=-1)) < 0.05
 
 
+@pytest.mark.slow
 def test_predictor_from_checkpoint(samples, checkpoint):
     predictor = load_predictor(checkpoint)
     outputs = predictor(np.stack([samples[0]["points"], samples[1]["points"]]))

@@ -78,6 +78,7 @@ def test_arrays_in_level_frame_keep_lengths_and_labels():
         in_input_frame(from_arrays({k: v for k, v in arrays.items() if k != "camera_rotation"}), "level")
 
 
+@pytest.mark.slow
 def test_level_frame_predictor_returns_camera_frame_outputs():
     """A level-frame network given a cloud and its up vector equals the same weights run by hand on the levelled
     cloud, with the vector outputs turned back."""

@@ -245,6 +245,7 @@ def cpu_network():
     return config, variables, points, run(variables, points, jax.random.key(1))
 
 
+@pytest.mark.slow
 def test_cpu_network_forward_and_gradients_are_finite(cpu_network):
     config, variables, points, (loss, out, stats, grads, _) = cpu_network
     assert isinstance(out, NetOutput) and out.seg_logits.shape == (2, SMALL_N, 3)
@@ -262,6 +263,7 @@ def test_cpu_network_forward_and_gradients_are_finite(cpu_network):
     assert max(jax.tree.leaves(moved)) > 0  # training updates the running statistics
 
 
+@pytest.mark.slow
 def test_seg_only_gives_vector_heads_no_gradient(cpu_network):
     *_, (_, _, _, grads, seg_grads) = cpu_network
     for head in ("offset_head", "projection_head", "direction_head", "offset_dense_0", "joint_dense_1"):
@@ -270,6 +272,7 @@ def test_seg_only_gives_vector_heads_no_gradient(cpu_network):
     assert float(jnp.abs(seg_grads["seg_head"]["kernel"]).max()) > 0
 
 
+@pytest.mark.slow
 def test_apply_model_inference_is_deterministic_and_unbatched(cpu_network):
     config, variables, points, _ = cpu_network
     first = apply_model(config, variables, np.asarray(points))

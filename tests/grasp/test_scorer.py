@@ -30,6 +30,7 @@ def _rule(inputs):
     return (np.abs(np.sum(closing * tangent, -1)) < 0.5).astype(np.float32)
 
 
+@pytest.mark.slow
 def test_scorer_learns_a_feature_rule_and_round_trips(tmp_path):
     rng = np.random.default_rng(0)
     train, val = _random_inputs(rng, 768), _random_inputs(rng, 256)

@@ -138,6 +138,7 @@ def trained(tiny_data, tmp_path_factory):
     return config, out, summary
 
 
+@pytest.mark.slow
 def test_tiny_network_visibly_learns(trained):
     config, out, summary = trained
     history = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
@@ -165,6 +166,7 @@ def test_tiny_network_visibly_learns(trained):
     assert [{k: v for k, v in e.items() if k != "event"} for e in epochs] == history
 
 
+@pytest.mark.slow
 def test_resumed_run_ends_with_identical_parameters(trained, tiny_data, tmp_path):
     config, out, _ = trained
     stopped = fit(config, tmp_path, net_config=tiny_net(), stop_after_steps=23)  # killed mid-epoch
@@ -180,6 +182,7 @@ def test_resumed_run_ends_with_identical_parameters(trained, tiny_data, tmp_path
     assert [json.loads(line)["epoch"] for line in lines] == list(range(1, 9))
 
 
+@pytest.mark.slow
 def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp_path):
     config, out, summary = trained
     wider = dataclasses.replace(tiny_net(), head_width=48)
@@ -252,6 +255,7 @@ print("RESULT" + json.dumps(result))
 """
 
 
+@pytest.mark.slow
 def test_data_parallel_over_two_devices_matches_one(tiny_data):
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     run = subprocess.run([sys.executable, "-c", SHARDED, json.dumps(tiny_data)], cwd=REPO, env=env,
@@ -284,6 +288,7 @@ def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
     assert float(schedule(10_000)) == pytest.approx(1e-5, rel=1e-3)  # cosine down to lr / 100
 
 
+@pytest.mark.slow
 def test_time_budget_checkpoints_and_resumes_identically(trained, tmp_path):
     """A time-boxed call (the GPU machine's 10-minute commands) saves where it stops; the next call continues."""
     config, out, _ = trained

@@ -323,6 +323,7 @@ def simulate_stably(model, steps=300):
     return data
 
 
+@pytest.mark.slow
 def test_real_partnet_objects_convert_compile_and_simulate(shared_samples, tmp_path):
     from gamma_jax.objects.partnet import load_partnet
 
