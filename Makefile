@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test train eval-modeling clean
+.PHONY: install demo test train eval-modeling eval-manipulation clean
 
 install: $(STAMP)
 
@@ -28,6 +28,17 @@ train: $(STAMP)
 EVAL_ARGS ?= --limit 12 --set data.states=2 --set data.views=2 --set data.render.backend=native
 eval-modeling: $(STAMP)
 	$(BIN)/gamma-jax eval table1 --config gpu $(EVAL_ARGS) --robustness --out experiments/results/modeling
+
+# Table II: `eval manipulation` on both test splits for every variant (MANIP_JOBS at once), then `eval table2`. The
+# defaults keep it to about an hour on a 2-core CPU; the committed table's command is in its table2.md.
+MANIP_ARGS ?= --limit 2 --trials 2
+MANIP_JOBS ?= 1
+MANIP_OUT ?= experiments/results/manipulation
+eval-manipulation: $(STAMP)
+	for split in unseen-instances unseen-categories; do for variant in full no-affordance no-adaptation oracle; do \
+	  echo $$split $$variant; done; done | xargs -P $(MANIP_JOBS) -L 1 sh -c '$(BIN)/gamma-jax eval manipulation \
+	  --split $$0 --variant $$1 $(MANIP_ARGS) --out $(MANIP_OUT)/manip_$$(echo $$0 | tr - _)_$$1.json'
+	$(BIN)/gamma-jax eval table2 --results $(MANIP_OUT)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

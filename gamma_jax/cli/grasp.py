@@ -1,4 +1,5 @@
-"""`gamma-jax data grasp`, `train-grasp`, `eval grasp`, `eval manipulation`: the affordance and manipulation stages.
+"""`gamma-jax data grasp`, `train-grasp`, `eval grasp`, `eval manipulation`, `eval table2`: the affordance and
+manipulation stages.
 
 Thin shells: labels from `grasp.dataset.generate_labels`, the scorer from `grasp.scorer.train_scorer`, the benchmarks
 from `eval.grasp` and `eval.manip_bench`. Objects for the benchmarks are folders (`--objects`, PartNet-Mobility
@@ -30,9 +31,17 @@ def data_grasp(args: argparse.Namespace) -> int:
         raise ValueError(f"--split {args.split}: grasp labels are made on training objects only (train, validation)")
     report = generate_labels(preset(args, "data", args.data), args.split, args.out, preset(args, "grasp", args.config),
                              load_predictor(args.checkpoint), engine_name=args.engine, limit=args.limit,
-                             cache_dir=args.cache_dir)
+                             cache_dir=args.cache_dir, shard=_shard(args.shard))
     print_json(report)
     return 0
+
+
+def _shard(text: str) -> tuple[int, int]:
+    index, sep, count = text.partition("/")
+    try:
+        return int(index), int(count)
+    except ValueError:
+        raise ValueError(f"--shard {text!r}: expected K/N, e.g. 0/4") from None
 
 
 def train_grasp(args: argparse.Namespace) -> int:
@@ -134,6 +143,14 @@ def eval_manipulation(args: argparse.Namespace) -> int:
     return 0
 
 
+def eval_table2(args: argparse.Namespace) -> int:
+    from gamma_jax.eval.table2 import collect, write_table2
+
+    path = write_table2(collect(args.results), args.out or args.results, _command())
+    print(path.read_text())
+    return 0
+
+
 def _benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--objects", nargs="+", help="object folders (PartNet-Mobility layout)")
@@ -157,6 +174,7 @@ def register_data(data_sub) -> None:
     add_overrides(grasp, ("grasp", "data"))
     grasp.add_argument("--split", default="train")
     grasp.add_argument("--limit", type=int, default=None)
+    grasp.add_argument("--shard", default="0/1", help="K/N: label every N-th object from the K-th (N processes)")
     grasp.add_argument("--checkpoint", default=None)
     grasp.add_argument("--engine", default="native", choices=("native", "mjx"))
     grasp.add_argument("--cache-dir", default=None)
@@ -182,6 +200,11 @@ def register_eval(eval_sub) -> None:
     manip.add_argument("--trials", type=int, default=5, help="trials a task and object (the paper: 5)")
     manip.add_argument("--variant", default="full", choices=("full", "no-affordance", "no-adaptation", "oracle"))
     manip.set_defaults(func=eval_manipulation)
+
+    table2 = eval_sub.add_parser("table2", help="Table II from `eval manipulation` records -> table2.md/.json/.png")
+    table2.add_argument("--results", required=True, help="folder of manip_<split>_<variant>.json records")
+    table2.add_argument("--out", default=None, help="folder (default: --results)")
+    table2.set_defaults(func=eval_table2)
 
 
 def register(sub) -> None:

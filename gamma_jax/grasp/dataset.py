@@ -180,8 +180,11 @@ def load_labels(folder: str | os.PathLike) -> dict[str, np.ndarray]:
 
 def generate_labels(data_config, split: str, out_dir: str | os.PathLike, config: GraspDataConfig, predictor, *,
                     engine_name: str = "native", limit: int | None = None, cache_dir=None,
-                    progress: bool = True) -> dict:
-    """Label shards for the objects of `split` (training splits only), resuming: finished shards are kept."""
+                    progress: bool = True, shard: tuple[int, int] = (0, 1)) -> dict:
+    """Label shards for the objects of `split` (training splits only), resuming: finished shards are kept.
+
+    `shard=(k, n)` labels only the k-th of every n objects (of the first `limit`), so n processes can share one
+    machine and one output folder (each shard file is one object's)."""
     from tqdm import tqdm
 
     from gamma_jax.data.splits import split_objects
@@ -196,7 +199,10 @@ def generate_labels(data_config, split: str, out_dir: str | os.PathLike, config:
     out_dir.mkdir(parents=True, exist_ok=True)
     for stale in out_dir.glob("*.tmp"):
         stale.unlink()
-    objects = split_objects(data_config, split)[:limit]
+    index, count = shard
+    if not (count >= 1 and 0 <= index < count):
+        raise ValueError(f"shard {index}/{count}: expected 0 <= K < N (e.g. --shard 0/4)")
+    objects = split_objects(data_config, split)[:limit][index::count]
     render = dataclasses.replace(data_config.render, num_points=predictor.net_config.num_points)
     trials = successes = 0
     start = time.perf_counter()

@@ -103,6 +103,14 @@ def _sample_indices(steps: int, horizon: int) -> np.ndarray:
     return np.maximum(np.round(np.arange(1, horizon + 1) * steps / horizon).astype(int) - 1, 0)
 
 
+def padded_size(batch: int) -> int:
+    """The batch size `execute` runs: a power of two up to 8, then a multiple of 8, so that benchmarks whose
+    objects have different trial counts reuse a few compiled planner/refit shapes instead of one per count."""
+    if batch <= 8:
+        return 1 << max(batch - 1, 0).bit_length()
+    return -(-batch // 8) * 8
+
+
 def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
             positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
             goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
@@ -112,8 +120,34 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
 
     `joints`: the batch's initial psi (world frame); `positions`/`rotations`/`widths`: the chosen grasp (grasp
     centre, or contact point for push) per trial; `push` (B,) bool; `goals` (B,) the goal displacement under psi
-    (positive opens). Returns the Execution record.
+    (positive opens). Returns the Execution record. The batch is padded to `padded_size(B)` with copies of its last
+    trial (trials are independent), and the padding dropped from the record.
     """
+    batch = len(np.atleast_2d(positions))
+    size = padded_size(batch)
+    if size == batch:
+        return _execute(gscene, engine, object_qpos, part, joints, positions, rotations, widths, push, goals, config,
+                        adaptive=adaptive, timing=timing)
+
+    def pad(x):
+        x = np.asarray(x)
+        return np.concatenate([x, np.repeat(x[-1:], size - batch, axis=0)], axis=0)
+
+    part = np.broadcast_to(np.asarray(part, np.int64), (batch,))
+    done = _execute(gscene, engine, pad(object_qpos), pad(part), jax.tree.map(pad, joints), pad(positions),
+                    pad(rotations), pad(widths), pad(push), pad(goals), config, adaptive=adaptive, timing=timing)
+    cut = lambda x: np.asarray(x)[:batch]  # noqa: E731
+    return dataclasses.replace(done, final_values=cut(done.final_values), part_values=cut(done.part_values),
+                               actual_points=cut(done.actual_points),
+                               planned_points=[cut(p) for p in done.planned_points],
+                               joints=[jax.tree.map(cut, j) for j in done.joints],
+                               opening_after_contact=cut(done.opening_after_contact))
+
+
+def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
+             positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
+             goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
+             timing: primitives.Timing = primitives.Timing()) -> Execution:
     positions, rotations = np.asarray(positions, np.float64), np.asarray(rotations, np.float64)
     push = np.asarray(push, bool)
     batch = len(positions)

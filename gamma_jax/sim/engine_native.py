@@ -20,12 +20,20 @@ from gamma_jax.sim.rollout import Trajectory, check_inputs, observe
 FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask: `taskset` shares a machine between processes)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 class NativeRollout:
     """(qpos, qvel, controls) -> Trajectory with mujoco.rollout; holds the thread pool and per-thread MjData."""
 
     def __init__(self, gscene: GripperScene, nthread: int | None = None):
         self.gscene = gscene
-        self.nthread = int(nthread or os.cpu_count() or 1)
+        self.nthread = int(nthread or usable_cpus())
         if self.nthread < 1:
             raise ValueError(f"nthread must be >= 1, got {nthread}")
         self._datas = [mujoco.MjData(gscene.model) for _ in range(self.nthread)]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gamma_jax.kinematics import rodrigues
-from gamma_jax.manip.execute import ExecuteConfig, execute, quat_to_matrix
+from gamma_jax.manip.execute import ExecuteConfig, execute, padded_size, quat_to_matrix
 from gamma_jax.manip.tasks import TASKS, TrialSetup, outcome
 from gamma_jax.manip.types import JointEstimate, stack
 from gamma_jax.objects.mjcf import convert
@@ -28,16 +28,20 @@ def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
     qpos = gscene.model.qpos0.copy()
     qpos[gscene.model.jnt_qposadr[gscene.scene.part_joints[0]]] = START
     wrong_axis = np.asarray(rodrigues(np.array([1.0, 0.0, 0.0]), math.radians(15))) @ axis
-    wrong = stack([JointEstimate.create("revolute", wrong_axis, anchor + np.array([0.0, 0.1, 0.0]))])
+    wrong_one = JointEstimate.create("revolute", wrong_axis, anchor + np.array([0.0, 0.1, 0.0]))
     setup = TrialSetup(task=TASKS["pull-door"], part=0, delta=DELTA, start=START, goal=START + DELTA,
                        object_qpos=qpos)
     runs = {}
     with make_rollout(gscene, "native", nthread=2) as engine:
-        for adaptive in (True, False):
-            runs[adaptive] = execute(gscene, engine, qpos[None], 0, wrong, grasp[None], grasp_rotation[None],
-                                     np.array([width]), np.array([False]), np.array([DELTA]), ExecuteConfig(),
-                                     adaptive=adaptive)
+        for adaptive, copies in ((True, 3), (False, 1)):  # 3 copies: padded to 4 trials inside, cut back to 3
+            rep = lambda x: np.repeat(np.asarray(x)[None], copies, axis=0)  # noqa: E731
+            runs[adaptive] = execute(gscene, engine, rep(qpos), 0, stack([wrong_one] * copies), rep(grasp),
+                                     rep(grasp_rotation), np.full(copies, width), np.zeros(copies, bool),
+                                     np.full(copies, DELTA), ExecuteConfig(), adaptive=adaptive)
     adaptive, open_loop = runs[True], runs[False]
+    assert adaptive.final_values.shape == (3,) and adaptive.part_values.shape[0] == 3
+    assert adaptive.joints[-1].axis.shape == (3, 3) and adaptive.planned_points[0].shape[0] == 3
+    np.testing.assert_allclose(adaptive.final_values, adaptive.final_values[0], atol=1e-9)  # independent trials
     assert adaptive.opening_after_contact[0] > 1e-3  # the hand holds the handle
     assert outcome(float(adaptive.final_values[0]), setup).success
     assert not outcome(float(open_loop.final_values[0]), setup).success
@@ -48,11 +52,12 @@ def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
     assert all(math.isclose(e, 15.0, abs_tol=1e-3) for e in
                [math.degrees(math.acos(min(1.0, abs(float(np.dot(np.asarray(j.axis[0]), axis))))))
                 for j in open_loop.joints])  # open loop never refits
-    assert adaptive.actual_points.shape == (1, 5 * ExecuteConfig().horizon, 3)
+    assert adaptive.actual_points.shape == (3, 5 * ExecuteConfig().horizon, 3)
     assert adaptive.physics_steps == adaptive.control_steps * gscene.config.control_substeps
 
 
 def test_quaternions_and_bad_configs():
+    assert [padded_size(b) for b in (1, 2, 3, 5, 8, 9, 20)] == [1, 2, 4, 8, 8, 16, 24]
     np.testing.assert_allclose(quat_to_matrix(np.array([1.0, 0, 0, 0])), np.eye(3))
     half = math.sqrt(0.5)
     np.testing.assert_allclose(quat_to_matrix(np.array([half, 0, 0, half])),
