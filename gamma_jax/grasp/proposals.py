@@ -25,11 +25,9 @@ all 8192 (every valid grasp on the parts that have fewer than ~150), and 2072 fo
 subset (it loses the rare ones: its width comes from a subsample).
 Pushes. The closed hand's fingertips on a part point, approaching along the inward normal -n, the closing axis spun
 at random about it; valid when the closed hand standing `push_standoff` back (and its sweep) holds no cloud point.
-Speed (`experiments/bench_proposals.py --config cpu`, 2-core CPU, 15 parts of rendered procedural cabinets,
-microwaves, refrigerators and doors, 10000-point clouds, medians): 236 valid of 256 grasps in 0.28 CPU-s (0.30-0.34 s
-wall on the idle machine) and 64 of 64 pushes in 0.014 s per part, after 0.14 s per cloud for the checks, the
-cKDTree normals and the padding; compiling takes ~8 s (grasps) and ~4 s (pushes) once per preset and point bucket.
-Results: `experiments/results/proposals_cpu.md`.
+Speed (`experiments/bench_proposals.py --config cpu`: valid grasps and pushes per part, CPU and wall seconds, the
+per-cloud checks and normals, the one-off compile per preset and point bucket): `experiments/results/proposals_cpu.md`
+and the `.json` beside it.
 """
 
 from __future__ import annotations

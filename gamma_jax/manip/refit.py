@@ -94,7 +94,8 @@ class RefitConfig:
     @classmethod
     def cpu(cls) -> "RefitConfig":
         """The 2-core CPU preset: the defaults (400 steps, the Hungarian every 10th, L = 128 so H <= 106), batches
-        vmapped 8 trials at a time (64 trials: 104 ms a trial against 161 ms vmapped whole, 2-core CPU)."""
+        vmapped 8 trials at a time (chunked against whole-batch timings on the 2-core CPU:
+        experiments/results/bench_refit_cpu/bench_refit.md and bench_refit_chunk0.md)."""
         return cls(batch_chunk=8)
 
     @classmethod

@@ -19,18 +19,17 @@ from gamma_jax.configs.serialize import to_dict
 from gamma_jax.data.frames import check_input_frame
 
 FPS_MODES = ("exact", "fused", "strided")
-"""How centroids are chosen (see `sampling.farthest_point_sample`). Measured on one H200 (experiments/bench_model.py,
-FPS 10000 -> 1024, B = 1 / 16; whole default network: train samples/s at B = 16, single-cloud inference ms):
+"""How centroids are chosen (see `sampling.farthest_point_sample`). Their timings (experiments/bench_model.py: FPS
+10000 -> 1024 at B = 1 / 16, and the whole default network) are in experiments/results/bench_model_h100.md and
+bench_model_h200.md (the `sampling` and `network` entries of the .json beside each):
 
 - "exact": farthest point sampling as the PointNet++ CUDA op (start at index 0, ties to the lowest index), one
   `lax.fori_loop` step per centroid (unrolled `fps_unroll` times). Runs everywhere; the reference.
-  4.7 / 5.7 ms; network 674 samples/s, 8.2 ms.
 - "fused": the same indices (checked identical on the GPU) from one Pallas (Triton) kernel, one program per cloud:
   the serial loop stays on one SM instead of launching XLA kernels per step. Falls back to "exact" off GPU.
-  3.0 / 2.8 ms; network 807 samples/s, 4.9 ms.
 - "strided": approximate. Each SA level with more than `fps_strided_min_points` input points runs exact FPS on the
   strided subset `points[::stride]` (stride = input points // (fps_strided_ratio * centroids), at least 1); indices
-  refer to the full cloud, smaller levels stay exact. Gains little (4.2 / 3.9 ms): the XLA loop is bound by its
+  refer to the full cloud, smaller levels stay exact. Gains little over "exact": the XLA loop is bound by its
   per-step launches, not by the points it touches. Kept for platforms without the fused kernel.
 """
 
