@@ -45,6 +45,7 @@ from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
 AXIS_ESTIMATORS = ("median", "principal")
+CLUSTERERS = ("sklearn", "jax")
 ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 
 
@@ -66,14 +67,19 @@ class InferConfig:
     full_size_fraction: float = 0.05  # a part of this fraction of the cloud's points gets the full size term
     projection_weight: float = 0.0  # weight of the axis-foot coordinates p + v in the DBSCAN feature (authors: 1)
     max_cluster_points: int = 1000  # DBSCAN on at most this many points of a class (0: all, as the authors)
+    clusterer: str = "sklearn"  # "sklearn": host numpy + scikit-learn | "jax": the same on the device (infer.device)
+    max_clusters: int = 32  # "jax": fixed number of cluster slots a cloud (more found: the first kept, a warning)
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
             raise ValueError(f"axis_estimator {self.axis_estimator!r}: expected one of {AXIS_ESTIMATORS}")
         if self.origin_estimator not in ORIGIN_ESTIMATORS:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
+        if self.clusterer not in CLUSTERERS:
+            raise ValueError(f"clusterer {self.clusterer!r}: expected one of {CLUSTERERS}")
         if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0 \
-                or self.max_cluster_points < 0 or not 0 < self.near_axis_fraction <= 1 or self.near_axis_min_points < 1:
+                or self.max_cluster_points < 0 or not 0 < self.near_axis_fraction <= 1 or self.near_axis_min_points < 1 \
+                or self.max_clusters < 1:
             raise ValueError(f"invalid InferConfig {self}")
 
     def min_samples(self, num_points: int) -> int:

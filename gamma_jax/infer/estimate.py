@@ -2,8 +2,9 @@
 
 Moving points (argmax class != 0) are grouped per predicted class by DBSCAN in the authors' normalised frame, each
 cluster votes its joint type, and the axis and origin come from the cluster's predicted directions and axis feet
-(`gamma_jax.infer.cluster` holds those pieces and `InferConfig`). Host-side numpy: clustering runs on the host,
-after one device-to-host copy of a batch's outputs.
+(`gamma_jax.infer.cluster` holds those pieces and `InferConfig`). With `InferConfig.clusterer="sklearn"` (the
+default) this is host-side numpy after one device-to-host copy of a batch's outputs; with "jax" the same computation
+runs jitted on the device (`gamma_jax.infer.device`) and only the fixed-shape part arrays come back.
 """
 
 from __future__ import annotations
@@ -68,6 +69,12 @@ def estimate_articulation(points, outputs: NetOutput, *, config: InferConfig = I
     features = None if outputs.point_features is None else _as_rows("point_features", outputs.point_features, n, None)
     if n == 0:
         return empty_estimate(np.zeros(0, np.int64), "empty cloud: no points")
+    if config.clusterer == "jax":
+        from gamma_jax.infer import device
+
+        checked = NetOutput(seg_logits, offset, projection, direction, features)
+        result = device.device_estimate(points, checked, device.device_tables(n, config), config)
+        return device.to_estimate(result, config)
     finite = np.all(np.isfinite(np.concatenate([points, seg_logits, offset, projection, direction], axis=1)), axis=1)
     point_class = np.argmax(np.where(np.isfinite(seg_logits), seg_logits, -np.inf), axis=1)
     point_class = np.where(np.isfinite(seg_logits).any(axis=1), point_class, 0)
@@ -107,7 +114,10 @@ def cloud_outputs(outputs: NetOutput, index: int) -> NetOutput:
 
 def estimate_batch(points, outputs: NetOutput, *, config: InferConfig = InferConfig()) -> list[ArticulationEstimate]:
     """`estimate_articulation` for each cloud of a batch (B, N, 3) and its batched NetOutput (e.g. one jitted
-    network call); clustering loops on the host. Arrays may be jax or numpy, the clouds of equal size."""
+    network call); clustering loops on the host, or (clusterer "jax") runs as one vmapped device call for the
+    batch. Arrays may be jax or numpy, the clouds of equal size."""
+    if config.clusterer == "jax":
+        return _estimate_batch_device(points, _check_outputs(outputs), config)
     points = np.asarray(points)  # one device-to-host copy of the whole batch, not one per cloud
     outputs = jax.tree.map(np.asarray, _check_outputs(outputs))
     for field in dataclasses.fields(outputs):
@@ -115,3 +125,25 @@ def estimate_batch(points, outputs: NetOutput, *, config: InferConfig = InferCon
         if value is not None and len(value) != len(points):
             raise ValueError(f"{field.name} holds {len(value)} clouds, points {len(points)}")
     return [estimate_articulation(points[b], cloud_outputs(outputs, b), config=config) for b in range(len(points))]
+
+
+def _estimate_batch_device(points, outputs: NetOutput, config: InferConfig) -> list[ArticulationEstimate]:
+    from gamma_jax.infer import device
+
+    if np.ndim(points) != 3 or np.shape(points)[-1] != 3:
+        raise ValueError(f"points have shape {np.shape(points)}; expected (B, N, 3)")
+    for field in dataclasses.fields(outputs):
+        value = getattr(outputs, field.name)
+        if value is not None and len(value) != len(points):
+            raise ValueError(f"{field.name} holds {len(value)} clouds, points {len(points)}")
+    batch, n = np.shape(points)[:2]
+    for name in ("seg_logits", "offset", "projection", "direction"):
+        if np.shape(getattr(outputs, name)) != (batch, n, 3):
+            raise ValueError(f"{name} has shape {np.shape(getattr(outputs, name))}; expected ({batch}, {n}, 3)")
+    if outputs.point_features is not None and np.shape(outputs.point_features)[:2] != (batch, n):
+        raise ValueError(f"point_features has shape {np.shape(outputs.point_features)}; expected ({batch}, {n}, F)")
+    if n == 0:
+        return [empty_estimate(np.zeros(0, np.int64), "empty cloud: no points") for _ in range(batch)]
+    outputs = outputs.replace(global_feature=None)
+    result = device.device_estimate_batch(points, outputs, device.device_tables(n, config), config)
+    return device.to_estimates(result, config)
