@@ -82,7 +82,7 @@ def benchmark_objects(args: argparse.Namespace):
     if args.split in ("train", "validation"):
         raise ValueError(f"--split {args.split}: benchmarks run on test splits (unseen-instances, unseen-categories)")
     specs = split_objects(preset(args, "data", args.data), args.split)[:args.limit]
-    return [(spec.name, spec.category, generate(spec.category, spec.seed)) for spec in specs]
+    return [(spec.name, spec.category, generate(spec.category, spec.seed, spec.variety)) for spec in specs]
 
 
 def load_scorer_for(predictor, path):

@@ -9,10 +9,15 @@ from gamma_jax.cli.common import add_scale, load_object, print_json
 
 
 def generate(args: argparse.Namespace) -> int:
-    from gamma_jax.objects.procedural import generate_folders
+    from gamma_jax.objects.procedural import check_variety, generate_folders
 
-    folders = generate_folders(args.category, args.count, args.seed, args.out)
-    print_json({"category": args.category, "seed": args.seed, "folders": [str(f) for f in folders]})
+    try:
+        check_variety(args.category, args.variety)
+    except ValueError as error:
+        raise SystemExit(f"gamma-jax objects generate: {error}") from None
+    folders = generate_folders(args.category, args.count, args.seed, args.out, variety=args.variety)
+    print_json({"category": args.category, "seed": args.seed, **({"variety": args.variety} if args.variety else {}),
+                "folders": [str(f) for f in folders]})
     return 0
 
 
@@ -45,6 +50,9 @@ def register(sub) -> None:
     gen.add_argument("--count", type=int, default=1)
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", required=True)
+    gen.add_argument("--variety", type=int, default=0,
+                     help="generator variety level (training categories only; 0: the original objects, "
+                          "1: + horizontal-hinge doors, ovens, unequal drawer stacks)")
     gen.set_defaults(func=generate)
 
     conv = objects_sub.add_parser("convert", help="PartNet-Mobility folder -> MJCF with convex hulls; prints JSON")

@@ -25,7 +25,13 @@ SPLITS = ("train", "validation", "unseen-instances", "unseen-categories")
 
 @dataclasses.dataclass(frozen=True)
 class DataConfig:
-    """How many objects per category each split holds, and how each object is rendered."""
+    """How many objects per category each split holds, and how each object is rendered.
+
+    `object_variety` is the procedural generator's variety level for the training categories of every split
+    (gamma_jax.objects.procedural.VARIETY_LEVELS): 0, the default, is the original generator, byte for byte (the
+    test splits and Table I); 1 adds horizontally hinged doors and unequal drawer stacks. The unseen categories are
+    always generated at level 0.
+    """
 
     name: str
     objects_per_category: Mapping[str, int]  # split -> objects of each of its categories (every split)
@@ -33,8 +39,13 @@ class DataConfig:
     views: int
     render: RenderConfig
     seed: int = 20240
+    object_variety: int = 0
 
     def __post_init__(self):
+        from gamma_jax.objects.procedural import VARIETY_LEVELS
+
+        if self.object_variety not in VARIETY_LEVELS:
+            raise ValueError(f"object_variety must be one of {tuple(VARIETY_LEVELS)}, got {self.object_variety!r}")
         counts = self.objects_per_category
         if not isinstance(counts, Mapping) or set(counts) != set(SPLITS):
             raise ValueError(f"objects_per_category needs a count for each split {SPLITS}, got {counts!r}")

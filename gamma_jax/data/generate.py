@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gamma_jax.configs import to_dict
+from gamma_jax.configs import ConfigError, from_dict, to_dict
 from gamma_jax.data.config import DataConfig
 from gamma_jax.data.shards import ShardError, cloud_arrays, read_shard, write_shard
 from gamma_jax.data.splits import ObjectSpec, split_objects, split_record
@@ -91,7 +91,7 @@ def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *
     clouds, start = 0, time.perf_counter()
     bar = tqdm(todo, desc=f"{split}", unit="obj", disable=not progress, dynamic_ncols=True)
     for spec in bar:
-        obj = generate(spec.category, spec.seed)
+        obj = generate(spec.category, spec.seed, spec.variety)
         arrays, scene = render_object(obj, out_dir / "mjcf" / spec.name, object_key(spec.seed), config.states,
                                       config.views, config.render, cache_dir=cache_dir)
         meta = {"object": spec.name, "category": spec.category, "split": split, "source": "procedural",
@@ -103,6 +103,15 @@ def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *
             "repaired": repaired, "clouds": clouds, "seconds": time.perf_counter() - start}
 
 
+def _filled(config: dict | None) -> dict | None:
+    """A manifest's data config with the fields added since it was written at their defaults (a folder rendered
+    before DataConfig.object_variety existed still matches its config); None when it is no DataConfig."""
+    try:
+        return to_dict(from_dict(DataConfig, config))
+    except (ConfigError, TypeError, ValueError):
+        return None
+
+
 def _write_manifest(config: DataConfig, split: str, out_dir: Path) -> None:
     manifest = {
         "config": to_dict(config), "split": split, "seed": config.seed,
@@ -111,7 +120,7 @@ def _write_manifest(config: DataConfig, split: str, out_dir: Path) -> None:
     path = out_dir / "manifest.json"
     if path.exists():
         old = json.loads(path.read_text())
-        if old.get("config") != manifest["config"] or old.get("split") != split:
+        if _filled(old.get("config")) != manifest["config"] or old.get("split") != split:
             raise ValueError(f"{path}: this folder holds another config or split; use a fresh --out")
         return
     tmp = path.with_suffix(".json.tmp")

@@ -42,7 +42,8 @@ def render_pool(config: DataConfig, split: str, *, limit: int | None = None, wor
         root = Path(work_dir) if work_dir is not None else Path(scratch)
         bar = tqdm(specs, desc=f"render {split}", unit="obj", disable=not progress, dynamic_ncols=True)
         for spec in bar:
-            result = convert(generate(spec.category, spec.seed), root / spec.name, cache_dir=cache_dir)
+            obj = generate(spec.category, spec.seed, spec.variety)
+            result = convert(obj, root / spec.name, cache_dir=cache_dir)
             scene = build_scene(result.xml_path)
             arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render)
             samples = arrays["points"].shape[0]

@@ -215,7 +215,8 @@ def generate_labels(data_config, split: str, out_dir: str | os.PathLike, config:
                 continue
             except ValueError as error:
                 print(f"gamma-jax data grasp: {error}; labelling it again", file=sys.stderr)
-        result = convert(generate(spec.category, spec.seed), out_dir / "mjcf" / spec.name, cache_dir=cache_dir)
+        obj = generate(spec.category, spec.seed, spec.variety)
+        result = convert(obj, out_dir / "mjcf" / spec.name, cache_dir=cache_dir)
         gscene = build_gripper_scene(result.xml_path, config.gripper)
         engine = make_rollout(gscene, engine_name)
         try:

@@ -1,5 +1,10 @@
 """Cabinets: a carcass of 1-3 columns, each a door (left/right hinged), double doors, a drawer stack, or drawers
 and a door stacked; inset or overlay fronts; plinth, legs or flat base; optional worktop with overhang; shelves.
+
+`variety` (0 = the original generator, byte for byte; see procedural.VARIETY_LEVELS) >= 1 adds, per column:
+horizontally hinged doors (flaps.py) - a flip-up door or a drop-down front over a whole low column, a flap on top of
+a tall column (over a door or drawers), or a drop-down front at its bottom - and drawer stacks of unequal heights
+(shallow drawers over deep ones, in random ratios).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ import numpy as np
 
 from gamma_jax.objects.procedural.builder import (DARK, METAL, PAINT, STEEL, WOOD, WOOD_DARK, assemble, box_piece,
                                                   tapered_leg)
+from gamma_jax.objects.procedural.flaps import flap_leaf, flap_part
 from gamma_jax.objects.procedural.fronts import door_part, drawer_part, front_leaf, sample_door_dynamics
 from gamma_jax.objects.procedural.handles import sample_handle
 from gamma_jax.objects.procedural.parts import sample_panel_style
@@ -17,13 +23,14 @@ from gamma_jax.objects.types import ArticulatedObject
 
 RANGES = {"width": (0.4, 1.8), "height": (0.4, 2.0), "depth": (0.3, 0.65)}
 MAX_PARTS = 7
+FLAP_COLUMN_PROBABILITY = 0.5  # at variety >= 1: how often a column gets a horizontally hinged door
 
 
 @dataclasses.dataclass(frozen=True)
 class Section:
     """One opening of a column: interior y x z ranges, what fills it, and whether each boundary is the carcass."""
 
-    kind: str  # door | double | drawer
+    kind: str  # door | double | drawer | flap_bottom (drop-down front) | flap_top (flip-up door)
     y: tuple[float, float]
     z: tuple[float, float]
     outer_y: tuple[bool, bool]
@@ -35,8 +42,11 @@ def _split(rng, total: float, count: int, panel: float, jitter: float = 0.3) -> 
     return list((total - (count - 1) * panel) * weights / weights.sum())
 
 
-def _column_sections(rng, y, outer_y, z, panel, budget: int) -> list[Section]:
-    """Fill one column: door / double / drawer stack / drawers with a door, within `budget` parts."""
+def _column_sections(rng, y, outer_y, z, panel, budget: int, variety: int = 0) -> list[Section]:
+    """Fill one column: door / double / drawer stack / drawers with a door, within `budget` parts (at variety >= 1
+    sometimes a column with a flap, `_flap_sections`, and unequal drawer stacks)."""
+    if variety >= 1 and rng.random() < FLAP_COLUMN_PROBABILITY:
+        return _flap_sections(rng, y, outer_y, z, panel, budget)
     width, height = y[1] - y[0], z[1] - z[0]
     door_kind = "double" if width > 0.62 and budget >= 2 else "door"
     options = ["door", "drawers", "mixed"]
@@ -51,6 +61,8 @@ def _column_sections(rng, y, outer_y, z, panel, budget: int) -> list[Section]:
         n = max(1, min(n, budget, int((height + panel) // (0.11 + panel))))
         grow = float(rng.uniform(0.0, 0.35))
         weights_z = 1.0 + grow * np.arange(n)[::-1] / max(n - 1, 1)
+        if variety >= 1 and rng.random() < 0.6:
+            weights_z = _unequal_drawer_weights(rng, n, height, panel)
         heights = (height - (n - 1) * panel) * weights_z / weights_z.sum()
         sections, top = [], z[1]
         for k, h in enumerate(heights):
@@ -79,6 +91,38 @@ def _column_sections(rng, y, outer_y, z, panel, budget: int) -> list[Section]:
     return sections
 
 
+def _unequal_drawer_weights(rng, n: int, height: float, panel: float) -> np.ndarray:
+    """Relative drawer heights, top drawer first, from shallow (1) to deep (up to 3): deepest at the bottom three
+    times in four, else shuffled; ratios are raised so that no drawer gets much under 11 cm."""
+    ratios = np.sort(rng.choice([1.0, 1.0, 1.5, 2.0, 2.5, 3.0], size=n))
+    if rng.random() < 0.25:
+        rng.shuffle(ratios)
+    lowest = 0.11 / max((height - (n - 1) * panel) / ratios.sum(), 1e-9)
+    return np.maximum(ratios, lowest)
+
+
+def _flap_sections(rng, y, outer_y, z, panel, budget: int) -> list[Section]:
+    """A column with a horizontally hinged door: a flip-up or drop-down door over the whole column when it is low
+    (<= 0.75 m) or the budget is 1; else a 25-55 cm flap on top (flip-up most of the time, else a bureau's drop-down)
+    or a drop-down front at the bottom, and the rest of the column filled as usual. Bottom first."""
+    height = z[1] - z[0]
+    if height <= 0.75 or budget < 2:
+        hinge = "top" if rng.random() < 0.5 else "bottom"
+        return [Section(f"flap_{hinge}", y, z, outer_y, (True, True))]
+    flap_h = float(rng.uniform(0.25, min(0.55, 0.45 * height)))
+    if rng.random() < 0.6:
+        hinge = "top" if rng.random() < 0.65 else "bottom"
+        rest_z = (z[0], z[1] - flap_h - panel)
+        rest = _column_sections(rng, y, outer_y, rest_z, panel, budget - 1)
+        rest = [dataclasses.replace(s, outer_z=(s.outer_z[0], False)) if s.z[1] >= rest_z[1] - 1e-9 else s
+                for s in rest]
+        return rest + [Section(f"flap_{hinge}", y, (z[1] - flap_h, z[1]), outer_y, (False, True))]
+    rest_z = (z[0] + flap_h + panel, z[1])
+    rest = _column_sections(rng, y, outer_y, rest_z, panel, budget - 1)
+    rest = [dataclasses.replace(s, outer_z=(False, s.outer_z[1])) if s.z[0] <= rest_z[0] + 1e-9 else s for s in rest]
+    return [Section("flap_bottom", y, (z[0], z[0] + flap_h), outer_y, (True, False))] + rest
+
+
 def _front_rect(section: Section, style: str, gap: float, panel: float, carcass_top_covered: bool):
     """World y, z ranges of the front covering a section: inside the opening (inset) or over half the
     surrounding panels (overlay)."""
@@ -91,7 +135,7 @@ def _front_rect(section: Section, style: str, gap: float, panel: float, carcass_
     return (y0, y1), (z0, z1)
 
 
-def generate_cabinet(rng: np.random.Generator, name: str) -> ArticulatedObject:
+def generate_cabinet(rng: np.random.Generator, name: str, variety: int = 0) -> ArticulatedObject:
     width = float(rng.uniform(*RANGES["width"]))
     height = float(rng.uniform(*RANGES["height"]))
     depth = float(rng.uniform(*RANGES["depth"]))
@@ -149,7 +193,7 @@ def generate_cabinet(rng: np.random.Generator, name: str) -> ArticulatedObject:
                                     body_rgba))
         remaining_cols = n_cols - c - 1
         col = _column_sections(rng, (y, y + w), (c == 0, c == n_cols - 1), interior_z,
-                               panel, budget - remaining_cols)
+                               panel, budget - remaining_cols, variety)
         budget -= sum(2 if s.kind == "double" else 1 for s in col)
         sections.append(col)
         for a, b in zip(col[:-1], col[1:]):
@@ -169,6 +213,12 @@ def generate_cabinet(rng: np.random.Generator, name: str) -> ArticulatedObject:
             if section.kind == "drawer":
                 parts.append(drawer_part(f"drawer_{len(parts)}", rng, fy, fz, x_front, front_t, section.y, section.z,
                                          depth - back_t, panel_style, handle, front_rgba, body_rgba))
+                continue
+            if section.kind.startswith("flap_"):
+                leaf = flap_leaf(fy, fz, x_front, front_t, section.kind.removeprefix("flap_"), gap)
+                parts.append(flap_part(f"door_{len(parts)}", leaf, panel_style, handle, front_rgba,
+                                       upper_deg=float(rng.uniform(75, 90)), **sample_door_dynamics(rng)))
+                pieces += _shelves(rng, section, max(door_back, 0.0), depth - back_t, 0.0, body_rgba)
                 continue
             leaves = [(fy, bool(rng.random() < 0.5))]
             if section.kind == "double":

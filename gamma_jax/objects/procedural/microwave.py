@@ -1,5 +1,6 @@
 """Microwave ovens: a shell with a cooking cavity, a side-hinged door over 70-80% of the front (hinged on the
 viewer's left, +Y, most of the time), a control panel with buttons, display and sometimes a dial (a knob link).
+At variety >= 1 (procedural.VARIETY_LEVELS) half of the objects are ovens with a drop-down door instead (oven.py).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from gamma_jax.objects.procedural.parts import PanelStyle
 from gamma_jax.objects.types import ArticulatedObject
 
 RANGES = {"width": (0.42, 0.6), "height": (0.25, 0.38), "depth": (0.3, 0.45)}
+OVEN_PROBABILITY = 0.5  # at variety >= 1
 
 
 def control_panel_pieces(rng, y_range, z_range, x_face: float, with_dial: bool, rgba):
@@ -52,7 +54,12 @@ def dial_part(name: str, rng, centre_yz, x_face: float, radius: float, parent: s
     return continuous_part(name, "knob", pieces, (x_face, centre_yz[0], centre_yz[1]), -X, parent=parent)
 
 
-def generate_microwave(rng: np.random.Generator, name: str) -> ArticulatedObject:
+def generate_microwave(rng: np.random.Generator, name: str, variety: int = 0) -> ArticulatedObject:
+    """A microwave; at variety >= 1 half of the objects are drop-down-door ovens instead (oven.py)."""
+    if variety >= 1 and rng.random() < OVEN_PROBABILITY:
+        from gamma_jax.objects.procedural.oven import generate_oven  # oven.py imports dial_part from here
+
+        return generate_oven(rng, name)
     width = float(rng.uniform(*RANGES["width"]))
     height = float(rng.uniform(*RANGES["height"]))
     depth = float(rng.uniform(*RANGES["depth"]))
