@@ -8,6 +8,8 @@ for push) are ranked (`grasp.affordance`) and the best is executed with the rece
 Variants: `full` (scorer + adaptation), `no-affordance` (a random proposal), `no-adaptation` (open loop from the
 first estimate), `oracle` (the true joint and the true part's points, adaptation off).
 Trials of one object and one variant run as one batch on the rollout engine.
+The per-trial pieces are shared with `gamma_jax.demo` (one trial, with figures): `prepare_trial_details` (the record
+and the cloud, estimate, proposals and scores behind it) and `execute_prepared` (the batch's execution and outcomes).
 """
 
 from __future__ import annotations
@@ -63,13 +65,38 @@ def origin_error(axis, origin, true_axis, true_origin) -> float:
                                           np.asarray(true_origin, np.float32), np.asarray(true_axis, np.float32)))
 
 
+@dataclasses.dataclass(frozen=True)
+class PreparedTrial:
+    """One trial as `prepare_trial_details` left it: the record (`prepare_trial`'s dict) and what led to it, for
+    figures (`gamma_jax.demo`). Fields past `record` are None where the trial failed before reaching them."""
+
+    record: dict
+    arrays: dict | None = None  # render_scene's arrays of the trial's one cloud (camera frame, labels, pose)
+    estimate: object = None  # the ArticulationEstimate of that cloud
+    part: object = None  # the PartEstimate manipulated (the oracle's true part for variant "oracle")
+    proposals: object = None  # every proposal on it (grasp.types.Proposals)
+    scores: np.ndarray | None = None  # (K,) their scores (None: the random "no-affordance" choice)
+    index: int | None = None  # the chosen proposal
+
+
 def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, render_config, key, variant: str,
                   config: ManipBenchConfig, rng: np.random.Generator, infer_config=None) -> dict:
     """Render, estimate, propose and choose for one drawn trial: everything `execute` needs, or a failure reason."""
+    return prepare_trial_details(task, setup, gscene, predictor, scorer, render_config, key, variant, config, rng,
+                                 infer_config).record
+
+
+def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, scorer, render_config, key,
+                          variant: str, config: ManipBenchConfig, rng: np.random.Generator,
+                          infer_config=None, stage_fn=None) -> PreparedTrial:
+    """`prepare_trial` keeping the cloud, the estimate, the proposals and their scores beside the record.
+    `stage_fn(name)`, when given, is called as each stage begins: "render", "estimate", "proposals", "scores"."""
     from gamma_jax.data.generate import render_scene
     from gamma_jax.eval.metrics import iou_matrix
     from gamma_jax.infer import InferConfig, estimate_articulation
 
+    stage = stage_fn or (lambda name: None)
+    stage("render")
     arrays = render_scene(gscene.scene, key, 1, 1, render_config, joint_states=setup.object_qpos[None])
     points = np.asarray(arrays["points"][0], np.float32)
     rotation_wc, position_w = arrays["camera_rotation"][0], arrays["camera_position"][0]
@@ -78,8 +105,9 @@ def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, re
               "true_axis": true_axis, "true_origin": true_origin}
     target = np.asarray(arrays["instance"][0]) == setup.part + 1
     if target.sum() < 20:
-        return {**record, "failure": "target part not visible"}
+        return PreparedTrial({**record, "failure": "target part not visible"}, arrays)
     up = rotation_wc[2]
+    stage("estimate")
     outputs = predictor(points, up=up)
     estimate = estimate_articulation(points, outputs, config=infer_config or InferConfig())
     if variant == "oracle":
@@ -91,20 +119,23 @@ def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, re
                             feature=np.asarray(outputs.point_features)[target].mean(axis=0))
     else:
         if estimate.is_empty:
-            return {**record, "failure": f"no part estimated ({estimate.message})"}
+            return PreparedTrial({**record, "failure": f"no part estimated ({estimate.message})"}, arrays, estimate)
         iou = iou_matrix(estimate.part_masks(), target[None])[:, 0]
         best = int(np.argmax(iou))
         if iou[best] < config.min_iou:
-            return {**record, "failure": f"no estimated part overlaps the target (best IoU {iou[best]:.2f})"}
+            failure = f"no estimated part overlaps the target (best IoU {iou[best]:.2f})"
+            return PreparedTrial({**record, "failure": failure}, arrays, estimate)
         part = estimate.parts[best]
     axis_w = _to_world(rotation_wc, position_w, vector=part.axis)
     origin_w = _to_world(rotation_wc, position_w, point=part.origin)
+    stage("proposals")
     try:
         proposals = propose(key, points, config.proposal, part=part.point_indices)
     except ProposalError as error:
-        return {**record, "failure": f"no proposals ({error})"}
+        return PreparedTrial({**record, "failure": f"no proposals ({error})"}, arrays, estimate, part)
     kind = ProposalKind.GRASP if task.needs_grasp else ProposalKind.PUSH
     valid = np.asarray(proposals.valid) & (np.asarray(proposals.kind) == kind)
+    stage("scores")
     if variant == "no-affordance":
         scores = None
     elif task.needs_grasp:
@@ -114,7 +145,7 @@ def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, re
         scores = affordance.push_prior(proposals, part.joint_type, part.axis, part.origin, task.direction)
     index = affordance.choose(scores, valid, rng)
     if index is None:
-        return {**record, "failure": "no valid proposal"}
+        return PreparedTrial({**record, "failure": "no valid proposal"}, arrays, estimate, part, proposals, scores)
     chosen = take(proposals, np.array([index]))
     rotation = rotation_wc @ np.asarray(chosen.rotation[0], np.float64)
     if task.needs_grasp:
@@ -127,10 +158,11 @@ def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, re
         part_points = _to_world(rotation_wc, position_w, point=points[part.point_indices])
         lever = float(np.max(np.linalg.norm(part_points - position, axis=1)))
         goal = goal * lever if int(part.joint_type) == JointType.PRISMATIC else goal / max(lever, 1e-3)
-    return {**record, "failure": "", "object_qpos": setup.object_qpos, "joint_type": int(part.joint_type),
-            "axis": axis_w, "origin": origin_w, "position": position, "rotation": rotation,
-            "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
-            "score": None if scores is None else float(np.asarray(scores)[index])}
+    record = {**record, "failure": "", "object_qpos": setup.object_qpos, "joint_type": int(part.joint_type),
+              "axis": axis_w, "origin": origin_w, "position": position, "rotation": rotation,
+              "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
+              "score": None if scores is None else float(np.asarray(scores)[index])}
+    return PreparedTrial(record, arrays, estimate, part, proposals, scores, index)
 
 
 def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, tasks, variant: str,
@@ -153,28 +185,8 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
             prepared.append((setup, prepare_trial(task, setup, gscene, predictor, scorer, render_config, key,
                                                   variant, config, rng, infer_config)))
     runnable = [(s, r) for s, r in prepared if not r["failure"]]
-    steps = 0
-    if runnable:
-        joints = stack([JointEstimate.create(r["joint_type"], r["axis"], r["origin"]) for _, r in runnable])
-        done = execute(gscene, engine, np.stack([r["object_qpos"] for _, r in runnable]),
-                       np.array([r["part"] for _, r in runnable]), joints,
-                       np.stack([r["position"] for _, r in runnable]), np.stack([r["rotation"] for _, r in runnable]),
-                       np.array([r["width"] for _, r in runnable]), np.array([r["push"] for _, r in runnable]),
-                       np.array([r["goal_psi"] for _, r in runnable]), config.execute,
-                       adaptive=variant in ("full", "no-affordance"))
-        steps = done.physics_steps * len(runnable)
-        for b, (setup, record) in enumerate(runnable):
-            result = outcome(float(done.final_values[b]), setup)
-            first, last = done.joints[0], done.joints[-1]
-            record.update(success=result.success, moved=result.moved, normalised_distance=result.normalised_distance,
-                          final=float(done.final_values[b]),
-                          axis_err_before=axis_error_deg(first.axis[b], record["true_axis"]),
-                          axis_err_after=axis_error_deg(last.axis[b], record["true_axis"]),
-                          origin_err_before=origin_error(first.axis[b], first.origin[b], record["true_axis"],
-                                                         record["true_origin"]) * 2.0 / diagonal * 100.0,
-                          origin_err_after=origin_error(last.axis[b], last.origin[b], record["true_axis"],
-                                                        record["true_origin"]) * 2.0 / diagonal * 100.0,
-                          revolute=int(setup.task.joint_type) == JointType.REVOLUTE)
+    done = execute_prepared(gscene, engine, runnable, variant, config, diagonal)
+    steps = 0 if done is None else done.physics_steps * len(runnable)
     trials = []
     for setup, record in prepared:
         if record["failure"]:
@@ -182,6 +194,35 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
         trials.append({k: _plain(v) for k, v in record.items() if k not in ("object_qpos",)}
                       | {"category": category})
     return {"trials": trials, "absent": sorted(set(absent)), "steps": steps}
+
+
+def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, config: ManipBenchConfig,
+                     diagonal: float):
+    """Execute prepared trials of one object as one batch and add the protocol's outcomes and the refit's errors
+    to their records (in place). `runnable`: (TrialSetup, record) pairs whose record has no failure. Returns the
+    `manip.execute.Execution` (None when there is nothing to run)."""
+    if not runnable:
+        return None
+    joints = stack([JointEstimate.create(r["joint_type"], r["axis"], r["origin"]) for _, r in runnable])
+    done = execute(gscene, engine, np.stack([r["object_qpos"] for _, r in runnable]),
+                   np.array([r["part"] for _, r in runnable]), joints,
+                   np.stack([r["position"] for _, r in runnable]), np.stack([r["rotation"] for _, r in runnable]),
+                   np.array([r["width"] for _, r in runnable]), np.array([r["push"] for _, r in runnable]),
+                   np.array([r["goal_psi"] for _, r in runnable]), config.execute,
+                   adaptive=variant in ("full", "no-affordance"))
+    for b, (setup, record) in enumerate(runnable):
+        result = outcome(float(done.final_values[b]), setup)
+        first, last = done.joints[0], done.joints[-1]
+        record.update(success=result.success, moved=result.moved, normalised_distance=result.normalised_distance,
+                      final=float(done.final_values[b]),
+                      axis_err_before=axis_error_deg(first.axis[b], record["true_axis"]),
+                      axis_err_after=axis_error_deg(last.axis[b], record["true_axis"]),
+                      origin_err_before=origin_error(first.axis[b], first.origin[b], record["true_axis"],
+                                                     record["true_origin"]) * 2.0 / diagonal * 100.0,
+                      origin_err_after=origin_error(last.axis[b], last.origin[b], record["true_axis"],
+                                                    record["true_origin"]) * 2.0 / diagonal * 100.0,
+                      revolute=int(setup.task.joint_type) == JointType.REVOLUTE)
+    return done
 
 
 def _plain(value):
