@@ -102,8 +102,9 @@ def run_demo(category: str = "cabinet", seed: int = 0, out: str | Path = "out/de
              checkpoint=None, scorer_checkpoint=None, config: DemoConfig = DemoConfig(),
              progress_fn: Callable[[str, float], None] | None = None) -> dict:
     """Run the demo into `out`; returns the JSON-able summary also written to `out/demo.json`: the converted
-    object's summary (as `objects convert` reports it) and its `picture`, then `prediction`, `trial`, `grasp`,
-    `manipulation`, `seconds` (wall time per stage), `pictures`, `config`, `commit`, `device`.
+    object's summary (as `objects convert` reports it) and its `picture`, `object` (the same in brief), then
+    `prediction`, `trial`, `grasp`, `manipulation`, `seconds` (wall time per stage), `pictures`, `config`, `seed`,
+    `commit`, `device`, `json`.
     `progress_fn(stage, elapsed_s)` is called as each stage begins (`print_progress` prints it)."""
     from gamma_jax.objects.mjcf import convert
     from gamma_jax.objects.partnet import load_partnet
@@ -122,6 +123,8 @@ def run_demo(category: str = "cabinet", seed: int = 0, out: str | Path = "out/de
                                         movable_joints=movable,
                                         title=f"{obj.category} (seed {seed}): {len(movable)} movable parts"))
     pictures = [summary["picture"]]
+    summary["object"] = {"name": obj.name, "category": obj.category, "seed": seed, "folder": str(folder),
+                         "xml": str(result.xml_path), "movable_parts": len(movable), "picture": summary["picture"]}
 
     clock.start("weights")
     from gamma_jax.infer.predict import load_predictor

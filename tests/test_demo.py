@@ -38,7 +38,7 @@ def test_demo_runs_the_whole_pipeline(tmp_path):
     summary = run_demo("cabinet", 0, tmp_path, config=CHEAP, progress_fn=lambda stage, elapsed: stages.append(stage))
     written = json.loads((tmp_path / "demo.json").read_text())
     assert written == summary
-    for section in ("movable_parts", "picture", "prediction", "trial", "grasp", "manipulation", "seconds",
+    for section in ("movable_parts", "picture", "object", "prediction", "trial", "grasp", "manipulation", "seconds",
                     "pictures", "config"):
         assert section in written, section
         assert "skipped" not in written[section], (section, written[section])
