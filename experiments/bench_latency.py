@@ -1,13 +1,22 @@
-"""Cloud-to-model latency: one cloud (metres) -> ArticulationEstimate, network + DBSCAN clustering + voting.
+"""Cloud-to-model latency: one cloud (metres) -> ArticulationEstimate, network + DBSCAN clustering + voting, with the
+host clusterer (scikit-learn) and the accelerator one (`InferConfig.clusterer="jax"`), and batched throughput.
 
     python experiments/bench_latency.py --out experiments/results/latency [--checkpoint CKPT] [--shared DIR]
-    python experiments/bench_latency.py --quick --out /tmp/latency      # CPU smoke run (cpu weights, 2 clouds)
+    python experiments/bench_latency.py --quick --checkpoint gamma_jax/assets/checkpoints/gamma_cpu --out out/lat
+                                        # CPU smoke run: 2 clouds, 2 repeats, exact FPS, batch 4
 
 Clouds are rendered at the network's point count: unseen-instance objects of the gpu data preset (procedural),
-and the real PartNet-Mobility objects under `--shared` when given. Each cloud goes through `predict` (host array in,
-estimate out: transfer, jitted normalisation + network, transfer back, clustering and voting on the host) after a
-warm-up call; the network and the clustering are also timed apart. Reports the median and 90th percentile over
-`--repeats` calls per cloud, per FPS mode. Writes latency.json and latency.md (device, date, commit, checkpoint).
+and the real PartNet-Mobility objects under `--shared` when given. For each FPS mode and clusterer, each cloud goes
+through `predict` (host array in, estimate out) after a warm-up call: with "sklearn" the network's outputs come to
+the host and are clustered there; with "jax" network, clustering and voting are one jitted device call and only the
+fixed-shape part arrays come back. The two halves are also timed apart: the network alone (outputs brought to the
+host), and the clustering alone (host: `estimate_articulation` on host outputs; jax: the jitted device estimate on
+outputs already on the device, plus the conversion to `ArticulationEstimate`). Medians and 90th percentiles over
+`--repeats` calls per cloud. Then, per clusterer, the batched throughput at `--batch` clouds a call (`predict_batch`:
+to host estimates), and for jax also the device-only rate (`Predictor.estimate`, results left on the device: what an
+evaluation sweep that never leaves the accelerator pays). Every cloud's jax estimate is compared with the sklearn one
+(same parts, point sets, axes/origins), and the agreement is recorded. Writes latency.json and latency.md (device,
+date, commit, checkpoint, infer config).
 """
 
 from __future__ import annotations
@@ -20,14 +29,16 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from gamma_jax.data.config import get_config as get_data_config
 from gamma_jax.data.frames import up_in_camera
 from gamma_jax.data.online import render_pool
+from gamma_jax.infer import device
 from gamma_jax.infer.cluster import InferConfig
 from gamma_jax.infer.estimate import estimate_articulation
-from gamma_jax.infer.predict import load_predictor, predict
+from gamma_jax.infer.predict import load_predictor, predict, predict_batch
 from gamma_jax.provenance import device_description, git_commit
 
 
@@ -55,40 +66,99 @@ def percentiles(seconds: list[float]) -> dict:
     return {"median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)), "calls": len(ms)}
 
 
-def time_mode(checkpoint, fps: str, clouds, repeats: int, infer_config: InferConfig) -> dict:
-    predictor = load_predictor(checkpoint, fps=fps)
+def timed(fn):
     start = time.perf_counter()
-    predict(clouds[0][1], predictor, infer_config, up=clouds[0][2])
-    compile_s = time.perf_counter() - start
-    total, network, clustering, parts = [], [], [], []
+    value = fn()
+    return value, time.perf_counter() - start
+
+
+def clustering_only(cloud, outputs, config: InferConfig):
+    """The clustering + voting step alone: host outputs for sklearn, device-resident outputs for jax."""
+    if config.clusterer == "jax":
+        tables = device.device_tables(len(cloud), config)
+        return lambda: device.to_estimate(device.device_estimate(cloud, outputs, tables, config), config)
+    return lambda: estimate_articulation(cloud, outputs, config=config)
+
+
+def agreement(host, ours) -> dict:
+    """How the jax estimate of a cloud compares with the sklearn one."""
+    same = len(host.parts) == len(ours.parts) and all(
+        a.joint_type == b.joint_type and np.array_equal(a.point_indices, b.point_indices)
+        for a, b in zip(host.parts, ours.parts))
+    errors = [max(np.abs(a.axis - b.axis).max(), np.abs(a.origin - b.origin).max())
+              for a, b in zip(host.parts, ours.parts)] if same else []
+    return {"same_parts": bool(same), "max_axis_origin_diff": float(max(errors, default=0.0)),
+            "parts": [len(host.parts), len(ours.parts)]}
+
+
+def time_mode(checkpoint, fps: str, clouds, repeats: int, config: InferConfig) -> tuple[dict, list]:
+    predictor = load_predictor(checkpoint, fps=fps)
+    _, compile_s = timed(lambda: predict(clouds[0][1], predictor, config, up=clouds[0][2]))
+    total, network, clustering, parts, estimates = [], [], [], [], []
     for _, cloud, up in clouds:
-        predict(cloud, predictor, infer_config, up=up)  # warm this cloud's host-side paths
+        cloud = np.asarray(cloud, np.float32)
+        outputs = predictor(cloud, up=up)
+        if config.clusterer == "jax":
+            outputs = jax.device_put(outputs.replace(global_feature=None))
+        step = clustering_only(cloud if config.clusterer == "sklearn" else jnp.asarray(cloud), outputs, config)
+        predict(cloud, predictor, config, up=up), step()  # warm this cloud's paths
         for _ in range(repeats):
-            start = time.perf_counter()
-            estimate = predict(cloud, predictor, infer_config, up=up)
-            total.append(time.perf_counter() - start)
-            start = time.perf_counter()
-            out = predictor(cloud, up=up)
-            network.append(time.perf_counter() - start)
-            start = time.perf_counter()
-            estimate_articulation(np.asarray(cloud, np.float32), out, config=infer_config)
-            clustering.append(time.perf_counter() - start)
+            estimate, seconds = timed(lambda: predict(cloud, predictor, config, up=up))
+            total.append(seconds)
+            network.append(timed(lambda: predictor(cloud, up=up))[1])
+            clustering.append(timed(step)[1])
         parts.append(len(estimate.parts))
-    return {"fps": fps, "compile_and_first_call_s": compile_s, "cloud_to_model": percentiles(total),
-            "network": percentiles(network), "clustering_and_voting": percentiles(clustering),
-            "parts_found_mean": float(np.mean(parts))}
+        estimates.append(estimate)
+    return {"fps": fps, "clusterer": config.clusterer, "compile_and_first_call_s": compile_s,
+            "cloud_to_model": percentiles(total), "network": percentiles(network),
+            "clustering_and_voting": percentiles(clustering), "parts_found_mean": float(np.mean(parts))}, estimates
+
+
+def throughput(checkpoint, fps: str, clouds, batch: int, repeats: int, config: InferConfig) -> dict:
+    """Clouds per second at `batch` clouds a call: to host estimates, and (jax) left on the device."""
+    predictor = load_predictor(checkpoint, fps=fps)
+    picks = [clouds[i % len(clouds)] for i in range(batch)]
+    points = np.stack([np.asarray(c, np.float32) for _, c, _ in picks])
+    up = np.stack([np.asarray(u, np.float64) for _, _, u in picks])
+    _, compile_s = timed(lambda: predict_batch(points, predictor, config, up=up))
+    seconds = [timed(lambda: predict_batch(points, predictor, config, up=up))[1] for _ in range(repeats)]
+    row = {"fps": fps, "clusterer": config.clusterer, "batch": batch, "compile_and_first_call_s": compile_s,
+           "to_host_estimates": percentiles(seconds),
+           "to_host_clouds_per_s": float(batch / np.median(seconds))}
+    if config.clusterer == "jax":
+        run = lambda: jax.block_until_ready(predictor.estimate(points, config, up=up))
+        run()
+        on_device = [timed(run)[1] for _ in range(repeats)]
+        row["on_device"] = percentiles(on_device)
+        row["on_device_clouds_per_s"] = float(batch / np.median(on_device))
+    return row
 
 
 def markdown(report: dict) -> str:
     lines = [f"# Cloud-to-model latency ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`, checkpoint `{report['checkpoint']}`, "
-             f"{report['clouds']} clouds of {report['num_points']} points ({', '.join(report['cloud_kinds'])}).", "",
-             "| FPS mode | cloud -> model median (ms) | p90 (ms) | network median (ms) | clustering + voting median (ms) |",
-             "|---|---|---|---|---|"]
+             f"{report['clouds']} clouds of {report['num_points']} points ({', '.join(report['cloud_kinds'])}); "
+             "infer config: the default `InferConfig` with `clusterer` set per row.", "",
+             "| FPS mode | clusterer | cloud -> model median (ms) | p90 (ms) | network median (ms) "
+             "| clustering + voting median (ms) | p90 (ms) |", "|---|---|---|---|---|---|---|"]
     for row in report["modes"]:
-        lines.append(f"| {row['fps']} | {row['cloud_to_model']['median_ms']:.1f} | {row['cloud_to_model']['p90_ms']:.1f}"
-                     f" | {row['network']['median_ms']:.1f} | {row['clustering_and_voting']['median_ms']:.1f} |")
-    lines += ["", "Goal (issue 5): <= 50 ms cloud to model on one H100."]
+        lines.append(f"| {row['fps']} | {row['clusterer']} | {row['cloud_to_model']['median_ms']:.1f} "
+                     f"| {row['cloud_to_model']['p90_ms']:.1f} | {row['network']['median_ms']:.1f} "
+                     f"| {row['clustering_and_voting']['median_ms']:.1f} "
+                     f"| {row['clustering_and_voting']['p90_ms']:.1f} |")
+    if report["throughput"]:
+        lines += ["", "| FPS mode | clusterer | batch | to host estimates (clouds/s) | left on the device (clouds/s) |",
+                  "|---|---|---|---|---|"]
+        for row in report["throughput"]:
+            device_rate = f"{row['on_device_clouds_per_s']:.0f}" if "on_device_clouds_per_s" in row else "-"
+            lines.append(f"| {row['fps']} | {row['clusterer']} | {row['batch']} | {row['to_host_clouds_per_s']:.0f} "
+                         f"| {device_rate} |")
+    for fps, rows in report["agreement"].items():
+        same = sum(row["same_parts"] for row in rows)
+        diff = max((row["max_axis_origin_diff"] for row in rows), default=0.0)
+        lines.append(f"\nAgreement ({fps} FPS): jax = sklearn (same parts, types and point sets) on {same} of "
+                     f"{len(rows)} clouds; largest axis / origin difference {diff:.2e}.")
+    lines += ["", "Goals: <= 50 ms cloud to model on one H100 (issue 5); <= 15 ms with the jax clusterer (issue 14)."]
     return "\n".join(lines) + "\n"
 
 
@@ -98,26 +168,43 @@ def main() -> None:
     parser.add_argument("--checkpoint", default=None, help="default: the shipped weights")
     parser.add_argument("--shared", default=None, help="folder of PartNet-Mobility objects to time as well")
     parser.add_argument("--modes", nargs="+", default=["exact", "fused"])
+    parser.add_argument("--clusterers", nargs="+", default=["sklearn", "jax"], choices=["sklearn", "jax"])
     parser.add_argument("--objects", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--batch", type=int, default=32, help="clouds a call for the throughput rows (0: skip)")
     parser.add_argument("--backend", default="polytope", help="renderer of the clouds")
-    parser.add_argument("--quick", action="store_true", help="2 clouds, 2 repeats, exact FPS only (CPU smoke run)")
+    parser.add_argument("--quick", action="store_true", help="2 clouds, 2 repeats, exact FPS, batch 4 (CPU smoke run)")
     args = parser.parse_args()
     if args.quick:
-        args.objects, args.repeats, args.modes, args.backend = 2, 2, ["exact"], "native"
+        args.objects, args.repeats, args.modes, args.backend, args.batch = 2, 2, ["exact"], "native", min(args.batch, 4)
 
     predictor = load_predictor(args.checkpoint)
     clouds = clouds_to_time(predictor.net_config.num_points, args.objects, None if args.quick else args.shared,
                             args.backend)
-    modes = [time_mode(args.checkpoint, fps, clouds, args.repeats, InferConfig()) for fps in args.modes]
+    modes, rates, agreements = [], [], {}
+    for fps in args.modes:
+        estimates = {}
+        for clusterer in args.clusterers:
+            config = InferConfig(clusterer=clusterer)
+            row, estimates[clusterer] = time_mode(args.checkpoint, fps, clouds, args.repeats, config)
+            modes.append(row)
+            print(json.dumps(row), flush=True)
+            if args.batch:
+                rates.append(throughput(args.checkpoint, fps, clouds, args.batch, args.repeats, config))
+                print(json.dumps(rates[-1]), flush=True)
+        if len(estimates) == 2:
+            agreements[fps] = [dict(agreement(host, ours), cloud=label) for (label, _, _), host, ours in
+                               zip(clouds, estimates["sklearn"], estimates["jax"])]
     report = {"device": device_description(), "date": datetime.date.today().isoformat(), "commit": git_commit(),
               "checkpoint": predictor.source, "net": predictor.net_config.name,
               "num_points": predictor.net_config.num_points, "clouds": len(clouds),
               "cloud_kinds": sorted({label.split("/")[0] for label, _, _ in clouds}), "repeats": args.repeats,
+              "infer_config": dataclasses.asdict(InferConfig()),
               "command": "python experiments/bench_latency.py " + " ".join(
                   f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
-                  if v not in (None, False) and k not in ("quick", "modes")) + " --modes " + " ".join(args.modes),
-              "modes": modes}
+                  if v not in (None, False) and k not in ("quick", "modes", "clusterers"))
+              + " --modes " + " ".join(args.modes) + " --clusterers " + " ".join(args.clusterers),
+              "modes": modes, "throughput": rates, "agreement": agreements}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "latency.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -31,6 +31,9 @@ split; the measured effect of every option is in experiments/results/diagnose_mo
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
+`clusterer="jax"` (the `gpu` preset) runs all of this jitted on the accelerator instead of in numpy and
+scikit-learn: the same labels, parts and estimates to float32 rounding (`gamma_jax.infer.dbscan`, `.vote`, `.device`).
+
 Confidence of a part = mean softmax probability of its voted class over its points x a size term
 `min(1, M / (full_size_fraction * N))` (M points in the part, N in the cloud): a small fragment ranks below a
 well-supported part in average precision.
@@ -97,7 +100,13 @@ def robust_config() -> InferConfig:
     return InferConfig(axis_estimator="principal", origin_estimator="orthogonal_median")
 
 
-INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": robust_config}
+def gpu_config() -> InferConfig:
+    """The default with clustering and voting on the accelerator (`gamma_jax.infer.device`): the same parts as the
+    default's scikit-learn path (tests/infer/test_device_estimate.py), without the trip to the host."""
+    return InferConfig(clusterer="jax")
+
+
+INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": robust_config, "gpu": gpu_config}
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:

@@ -37,13 +37,15 @@ import numpy as np
 NOISE = -1
 
 
-def within_eps(a: jax.Array, b: jax.Array, eps: float) -> jax.Array:
-    """(M, K) bool: |a_i - b_j|^2 <= eps^2 for rows a (M, F), b (K, F), from direct differences."""
-    return jnp.sum(jnp.square(a[:, None, :] - b[None, :, :]), axis=-1) <= jnp.float32(eps) ** 2
-
-
 def squared_distances(a: jax.Array, b: jax.Array) -> jax.Array:
-    return jnp.sum(jnp.square(a[:, None, :] - b[None, :, :]), axis=-1)
+    """(M, K) |a_i - b_j|^2 for rows a (M, F), b (K, F): direct differences, summed one feature at a time (an
+    (M, K, F) broadcast-and-reduce runs ~30x slower on XLA's CPU backend; on a GPU both fuse)."""
+    return sum(jnp.square(a[:, f][:, None] - b[:, f][None, :]) for f in range(a.shape[1]))
+
+
+def within_eps(a: jax.Array, b: jax.Array, eps: float) -> jax.Array:
+    """(M, K) bool: |a_i - b_j|^2 <= eps^2."""
+    return squared_distances(a, b) <= jnp.float32(eps) ** 2
 
 
 def connected_cores(adjacency: jax.Array, core: jax.Array) -> jax.Array:
@@ -179,8 +181,8 @@ def group_dbscan(features: jax.Array, group: jax.Array, *, num_groups: int, eps:
     if subsetting:  # every point of a subsetted group: the nearest core point's cluster, when within eps
         d2 = squared_distances(features, features[safe])
         d2 = jnp.where(core[None, :] & (slot_group[None, :] == group[:, None]), d2, jnp.inf)
-        nearest = jnp.argmin(d2, axis=1)
-        near = jnp.where(jnp.take_along_axis(d2, nearest[:, None], 1)[:, 0] <= jnp.float32(eps) ** 2,
-                         cloud_keys[nearest], NOISE)
+        best = jnp.min(d2, axis=1)  # then the first slot at that distance: two plain reductions, not an argmin
+        nearest = jnp.min(jnp.where(d2 == best[:, None], jnp.arange(slots, dtype=jnp.int32), slots - 1), axis=1)
+        near = jnp.where(best <= jnp.float32(eps) ** 2, cloud_keys[nearest], NOISE)
         out = jnp.where(eligible & in_big, near, out)
     return jnp.where(eligible, out, NOISE).astype(jnp.int32)

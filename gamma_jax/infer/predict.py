@@ -2,7 +2,9 @@
 
 `load_predictor()` reads the shipped checkpoint (or any exported / training-run checkpoint); a `Predictor` runs many
 clouds through the network in one jitted call: the authors' normalisation on the device, the forward pass, and the
-length outputs (offset, projection) scaled back to metres. Clustering and voting then run per cloud on the host.
+length outputs (offset, projection) scaled back to metres. Clustering and voting then run per cloud on the host
+(`InferConfig.clusterer="sklearn"`), or, with "jax", in the same jitted call as the network (`Predictor.estimate`):
+cloud in, fixed-shape part arrays out, one transfer each way.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ import numpy as np
 from gamma_jax.data.frames import input_rotation, rotate_vectors
 from gamma_jax.data.normalize import denormalize_lengths, normalize_cloud
 from gamma_jax.infer.cluster import InferConfig
-from gamma_jax.infer.estimate import estimate_articulation
+from gamma_jax.infer.device import to_estimate, to_estimates
+from gamma_jax.infer.estimate import estimate_articulation, estimate_batch
 from gamma_jax.infer.types import ArticulationEstimate
 from gamma_jax.model.config import NetConfig
 from gamma_jax.model.network import NetOutput, check_cloud, forward
@@ -36,10 +39,8 @@ class Predictor:
     variables: dict
     source: str
 
-    def __call__(self, points, up=None) -> NetOutput:
-        """The network's outputs as numpy, lengths in metres, vectors in the camera frame, batched like `points`
-        (`evaluate_modeling`'s predict_fn is the Predictor itself). `up`: the world's up direction in the camera frame, (3,) or (B, 3); needed by networks that take
-        gravity-levelled clouds (`net_config.input_frame == "level"`), ignored by camera-frame ones."""
+    def _prepare(self, points, up):
+        """(batch (B, N, 3) float32, rotations (B, 3, 3), whether `points` was one cloud), checked."""
         checked = check_cloud(points, self.net_config, max_abs=RAW_LIMIT_M)  # shape, dtype, NaN/inf, too few points
         single = checked.ndim == 2
         batch = checked[None] if single else checked
@@ -47,13 +48,29 @@ class Predictor:
             up = np.asarray(up, np.float64)
             if up.shape not in ((3,), (batch.shape[0], 3)):
                 raise ValueError(f"up must have shape (3,) or ({batch.shape[0]}, 3), got {up.shape}")
-        rotation = input_rotation(self.net_config.input_frame, up, batch.shape[:1])
+        return batch, input_rotation(self.net_config.input_frame, up, batch.shape[:1]), single
+
+    def estimate(self, points, infer_config: InferConfig, up=None):
+        """Network + clustering + voting in one jitted device call (any `infer_config.clusterer`): clouds (B, N, 3)
+        or (N, 3) in metres -> a DeviceEstimate (gamma_jax.infer.device) batched like `points`, left on the device
+        (convert with `device.to_estimate(s)`, or score it there)."""
+        from gamma_jax.infer.device import device_tables
+
+        batch, rotation, single = self._prepare(points, up)
+        result = _network_estimator(self.net_config, infer_config)(
+            self.variables, jnp.asarray(batch), jnp.asarray(rotation), device_tables(batch.shape[1], infer_config))
+        return jax.tree.map(lambda value: value[0], result) if single else result
+
+    def __call__(self, points, up=None) -> NetOutput:
+        """The network's outputs as numpy, lengths in metres, vectors in the camera frame, batched like `points`
+        (`evaluate_modeling`'s predict_fn is the Predictor itself). `up`: the world's up direction in the camera frame, (3,) or (B, 3); needed by networks that take
+        gravity-levelled clouds (`net_config.input_frame == "level"`), ignored by camera-frame ones."""
+        batch, rotation, single = self._prepare(points, up)
         outputs = jax.device_get(_network(self.net_config)(self.variables, jnp.asarray(batch), jnp.asarray(rotation)))
         return jax.tree.map(lambda value: value[0], outputs) if single else outputs
 
 
-@functools.lru_cache(maxsize=4)
-def _network(net_config: NetConfig):
+def _run_network(net_config: NetConfig):
     def run(variables, points, rotation):
         # rotation: input-from-camera (B, 3, 3); the vector outputs turn back with its transpose
         normalised, _, scale = normalize_cloud(rotate_vectors(points, rotation))
@@ -62,7 +79,25 @@ def _network(net_config: NetConfig):
         return out.replace(offset=rotate_vectors(denormalize_lengths(out.offset, scale), back),
                            projection=rotate_vectors(denormalize_lengths(out.projection, scale), back),
                            direction=rotate_vectors(out.direction, back))
-    return jax.jit(run)
+    return run
+
+
+@functools.lru_cache(maxsize=4)
+def _network(net_config: NetConfig):
+    return jax.jit(_run_network(net_config))
+
+
+@functools.lru_cache(maxsize=8)
+def _network_estimator(net_config: NetConfig, infer_config: InferConfig):
+    """jit(network, then `device.estimate_on_device` vmapped over the batch)."""
+    from gamma_jax.infer.device import estimate_on_device
+
+    run = _run_network(net_config)
+
+    def fused(variables, points, rotation, tables):
+        outputs = run(variables, points, rotation).replace(global_feature=None)
+        return jax.vmap(lambda p, o: estimate_on_device(p, o, tables, infer_config))(points, outputs)
+    return jax.jit(fused)
 
 
 def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | None = None) -> Predictor:
@@ -91,5 +126,17 @@ def default_checkpoint() -> Path:
 def predict(points, predictor: Predictor, infer_config: InferConfig = InferConfig(), *,
             up=None) -> ArticulationEstimate:
     """One cloud (N, 3) in metres (camera frame) -> its ArticulationEstimate (parts, joint types, axes, origins,
-    confidences), in the camera frame. `up`: the world's up in the camera frame, for level-frame networks."""
+    confidences), in the camera frame. `up`: the world's up in the camera frame, for level-frame networks.
+    With `infer_config.clusterer == "jax"` the network and the clustering run as one device call."""
+    if infer_config.clusterer == "jax":
+        return to_estimate(predictor.estimate(points, infer_config, up=up), infer_config)
     return estimate_articulation(np.asarray(points, np.float32), predictor(points, up=up), config=infer_config)
+
+
+def predict_batch(points, predictor: Predictor, infer_config: InferConfig = InferConfig(), *,
+                  up=None) -> list[ArticulationEstimate]:
+    """`predict` for a batch of clouds (B, N, 3): one network call, then clustering per cloud on the host
+    ("sklearn") or fused with the network in one vmapped device call ("jax")."""
+    if infer_config.clusterer == "jax":
+        return to_estimates(predictor.estimate(points, infer_config, up=up), infer_config)
+    return estimate_batch(np.asarray(points, np.float32), predictor(points, up=up), config=infer_config)

@@ -1,5 +1,5 @@
 """Result types of articulation inference: one `PartEstimate` per movable part found, grouped in an
-`ArticulationEstimate` for one cloud. Host-side numpy (clustering runs on the host), frozen, JSON round-trippable.
+`ArticulationEstimate` for one cloud. Host-side numpy (whichever clusterer made them), frozen, JSON round-trippable.
 
 An estimate may be empty (no parts); its `message` then says why (empty cloud, nothing predicted moving, DBSCAN
 found no cluster), so a caller never has to catch an exception to learn that a cloud holds no articulation.
