@@ -137,7 +137,7 @@ def eval_manipulation(args: argparse.Namespace) -> int:
     scorer = load_scorer_for(predictor, args.scorer) if args.variant in ("full", "no-adaptation", "oracle") else None
     results = run_manipulation_benchmark(benchmark_objects(args), predictor, scorer, render, parse_tasks(args.tasks),
                                          args.variant, config, seed=args.seed, engine_name=args.engine,
-                                         cache_dir=args.cache_dir)
+                                         cache_dir=args.cache_dir, deadline_s=args.deadline)
     write_manipulation_report(results, args.out, _command())
     print_json({"out": args.out, "per_task": results["per_task"], "refit": results["refit"]})
     return 0
@@ -199,6 +199,8 @@ def register_eval(eval_sub) -> None:
     manip.add_argument("--tasks", default="push-door,pull-door,push-drawer,pull-drawer")
     manip.add_argument("--trials", type=int, default=5, help="trials a task and object (the paper: 5)")
     manip.add_argument("--variant", default="full", choices=("full", "no-affordance", "no-adaptation", "oracle"))
+    manip.add_argument("--deadline", type=float, default=None,
+                       help="seconds: start no new object after this (the record says how many ran)")
     manip.set_defaults(func=eval_manipulation)
 
     table2 = eval_sub.add_parser("table2", help="Table II from `eval manipulation` records -> table2.md/.json/.png")

@@ -18,8 +18,11 @@ from gamma_jax.eval.manipulation import ManipBenchConfig, run_object, summarise
 
 def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks, variant: str,
                                config: ManipBenchConfig, *, seed: int, engine_name: str = "native", gripper=None,
-                               cache_dir=None, progress: bool = True) -> dict:
-    """`objects`: (name, category, ArticulatedObject) triples; `scorer`: (ScorerConfig, params) or None."""
+                               cache_dir=None, progress: bool = True, deadline_s: float | None = None) -> dict:
+    """`objects`: (name, category, ArticulatedObject) triples; `scorer`: (ScorerConfig, params) or None.
+
+    `deadline_s`: start no new object after this many seconds (a time-boxed run); the record then says how many of
+    the objects ran (`objects`, `objects_requested`)."""
     from tqdm import tqdm
 
     from gamma_jax.objects.mjcf import convert
@@ -32,7 +35,11 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
         bar = tqdm(objects, desc=f"manipulation ({variant})", unit="obj", disable=not progress, dynamic_ncols=True)
+        ran = 0
         for index, (name, category, obj) in enumerate(bar):
+            if deadline_s is not None and time.perf_counter() - started > deadline_s:
+                break
+            ran += 1
             result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
             gscene = build_gripper_scene(result.xml_path, gripper)
             engine = make_rollout(gscene, engine_name)
@@ -51,7 +58,8 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
                             ran=len(done))
     seconds = time.perf_counter() - started
     summary = summarise(trials, tasks)
-    return {**summary, "variant": variant, "tasks": [t.name for t in tasks], "objects": len(objects),
+    return {**summary, "variant": variant, "tasks": [t.name for t in tasks], "objects": ran,
+            "objects_requested": len(objects), "deadline_s": deadline_s,
             "trials": trials, "absent": absent, "n_trials": len(trials), "physics_steps": steps, "seconds": seconds,
             "trials_per_minute": 60.0 * len(trials) / max(seconds, 1e-9), "engine": engine_name, "seed": seed,
             "trials_per_task_and_object": config.trials, "commit": git_commit(), "device": device_description(),
@@ -71,7 +79,9 @@ def write_manipulation_report(results: dict, out_json: str | Path, command: str 
     lines = [f"# Manipulation benchmark, variant `{results['variant']}` ({results['device']}, {results['date']})", "",
              f"Command: `{command}`  ",
              f"Commit `{results['commit']}`, seed {results['seed']}, engine {results['engine']}: "
-             f"{results['n_trials']} trials on {results['objects']} objects "
+             f"{results['n_trials']} trials on {results['objects']} objects"
+             + (f" (of {results['objects_requested']} requested: stopped at the {results['deadline_s']:.0f} s deadline)"
+                if results.get("objects_requested", results["objects"]) > results["objects"] else "") + " "
              f"({results['trials_per_task_and_object']} a task and object), {results['physics_steps']} physics steps, "
              f"{results['trials_per_minute']:.1f} whole-pipeline trials/min.", "",
              "| task | success % (q_T within 0.15 Delta of the goal) | moved % (Where2Act) | normalised distance | trials |",

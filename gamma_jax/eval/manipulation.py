@@ -221,7 +221,12 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
                                                      record["true_origin"]) * 2.0 / diagonal * 100.0,
                       origin_err_after=origin_error(last.axis[b], last.origin[b], record["true_axis"],
                                                     record["true_origin"]) * 2.0 / diagonal * 100.0,
-                      revolute=int(setup.task.joint_type) == JointType.REVOLUTE)
+                      revolute=int(setup.task.joint_type) == JointType.REVOLUTE,
+                      axis_err_per_refit=[round(axis_error_deg(j.axis[b], record["true_axis"]), 3)
+                                          for j in done.joints],
+                      origin_err_per_refit=[round(origin_error(j.axis[b], j.origin[b], record["true_axis"],
+                                                               record["true_origin"]) * 200.0 / diagonal, 3)
+                                            for j in done.joints])
     return done
 
 
