@@ -182,19 +182,6 @@ def main() -> None:
     clouds = clouds_to_time(predictor.net_config.num_points, args.objects, None if args.quick else args.shared,
                             args.backend)
     modes, rates, agreements = [], [], {}
-    for fps in args.modes:
-        estimates = {}
-        for clusterer in args.clusterers:
-            config = InferConfig(clusterer=clusterer)
-            row, estimates[clusterer] = time_mode(args.checkpoint, fps, clouds, args.repeats, config)
-            modes.append(row)
-            print(json.dumps(row), flush=True)
-            if args.batch:
-                rates.append(throughput(args.checkpoint, fps, clouds, args.batch, args.repeats, config))
-                print(json.dumps(rates[-1]), flush=True)
-        if len(estimates) == 2:
-            agreements[fps] = [dict(agreement(host, ours), cloud=label) for (label, _, _), host, ours in
-                               zip(clouds, estimates["sklearn"], estimates["jax"])]
     report = {"device": device_description(), "date": datetime.date.today().isoformat(), "commit": git_commit(),
               "checkpoint": predictor.source, "net": predictor.net_config.name,
               "num_points": predictor.net_config.num_points, "clouds": len(clouds),
@@ -207,8 +194,27 @@ def main() -> None:
               "modes": modes, "throughput": rates, "agreement": agreements}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "latency.json").write_text(json.dumps(report, indent=1) + "\n")
-    (out / "latency.md").write_text(markdown(report))
+
+    def write(row: dict) -> None:  # after every row: a run cut off by a time limit keeps what it measured
+        print(json.dumps(row), flush=True)
+        (out / "latency.json").write_text(json.dumps(report, indent=1) + "\n")
+        (out / "latency.md").write_text(markdown(report))
+
+    for fps in args.modes:
+        estimates = {}
+        for clusterer in args.clusterers:
+            config = InferConfig(clusterer=clusterer)
+            row, estimates[clusterer] = time_mode(args.checkpoint, fps, clouds, args.repeats, config)
+            modes.append(row)
+            write(row)
+            if len(estimates) == 2:
+                agreements[fps] = [dict(agreement(host, ours), cloud=label) for (label, _, _), host, ours in
+                                   zip(clouds, estimates["sklearn"], estimates["jax"])]
+                write({"agreement": fps})
+        for clusterer in args.clusterers if args.batch else ():
+            rates.append(throughput(args.checkpoint, fps, clouds, args.batch, args.repeats,
+                                    InferConfig(clusterer=clusterer)))
+            write(rates[-1])
     print(markdown(report), flush=True)
     print(f"jax backend {jax.default_backend()}", flush=True)
 

@@ -125,13 +125,15 @@ def dbscan_labels(features, eps: float, min_samples: int) -> np.ndarray:
 
 @functools.lru_cache(maxsize=8)
 def subset_table(num_points: int, max_points: int) -> np.ndarray:
-    """(num_points - max_points, max_points) int32: row c - max_points - 1 holds the sorted subset that
-    `cluster.dbscan_labels` draws for a group of c > max_points points (`default_rng(0).choice(c, max_points,
-    replace=False)`), for every c up to num_points. Made once per (cloud size, limit) on the host (about 0.1 s
-    and 36 MB at 10000 / 1000), then passed to the device as an argument (not a compiled-in constant)."""
+    """(num_points - max_points, max_points) int16 (int32 above 32767 points): row c - max_points - 1 holds the
+    sorted subset that `cluster.dbscan_labels` draws for a group of c > max_points points (`default_rng(0).choice(c,
+    max_points, replace=False)`), for every c up to num_points. Made once per (cloud size, limit) in a process on
+    the host (1-2 s and 18 MB at 10000 / 1000 on the 2-core CPU), then passed to the device as an argument (not a
+    compiled-in constant)."""
     rows = [np.sort(np.random.default_rng(0).choice(c, max_points, replace=False))
             for c in range(max_points + 1, num_points + 1)]
-    return np.asarray(rows, np.int32).reshape(len(rows), max_points)
+    dtype = np.int16 if num_points <= np.iinfo(np.int16).max else np.int32
+    return np.asarray(rows, dtype).reshape(len(rows), max_points)
 
 
 def scaled_min_samples_table(num_points: int, min_samples: int, max_points: int) -> np.ndarray:
@@ -147,7 +149,7 @@ def _subset_members(group, counts, table, max_points: int):
     num_groups = counts.shape[0]
     onehot = group[:, None] == jnp.arange(num_groups)[None, :]
     rank = jnp.sum(jnp.where(onehot, jnp.cumsum(onehot, axis=0) - 1, 0), axis=1)  # position within its group
-    rows = table[jnp.clip(counts - max_points - 1, 0, table.shape[0] - 1)]  # (G, max_points)
+    rows = table[jnp.clip(counts - max_points - 1, 0, table.shape[0] - 1)].astype(jnp.int32)  # (G, max_points)
     marks = jax.vmap(lambda row: jnp.zeros(n, bool).at[row].set(True))(rows)  # (G, N) by rank
     return marks[jnp.maximum(group, 0), rank]
 
