@@ -1,7 +1,8 @@
 """estimate_articulation with clusterer="jax" (gamma_jax.infer.device) against the host path (clusterer="sklearn")
 on the same clouds and outputs: the same parts in the same order (joint types, point sets), axes and origins within
 1e-4, confidences and type votes within 1e-5, the same messages on degenerate clouds; a vmapped batch equals the
-clouds one by one; non-finite outputs are handled as on the host (those points are left out)."""
+clouds one by one; non-finite outputs are handled as on the host (those points are left out); and the fused
+network + device clustering (`predict_batch` with the gpu preset) equals the host on real network outputs."""
 
 from __future__ import annotations
 
