@@ -76,6 +76,25 @@ def table_rows(records: dict, key: str = "success_rate", fmt: str = "{:.1f}") ->
     return lines
 
 
+def on_common_objects(records: dict) -> dict:
+    """The records cut to the objects that every record of the same split ran (trial rows carry "object"), with
+    their per-task rates recomputed: the rows of a time-boxed table then compare like with like."""
+    from gamma_jax.eval.manipulation import summarise
+    from gamma_jax.manip.tasks import parse_tasks
+
+    out = {}
+    for split in SPLITS:
+        mine = {k: r for k, r in records.items() if k[0] == split}
+        if not mine:
+            continue
+        common = set.intersection(*({t.get("object") for t in r["trials"]} for r in mine.values()))
+        for key, record in mine.items():
+            trials = [t for t in record["trials"] if t.get("object") in common]
+            tasks = parse_tasks(",".join(record.get("tasks", TASKS)))
+            out[key] = {**record, **summarise(trials, tasks), "trials": trials, "objects": len(common)}
+    return out
+
+
 def summary(records: dict) -> dict:
     """The JSON of Table II: per (split, variant) the per-task rates, refit errors, refit curve and provenance."""
     out = {}
@@ -104,19 +123,28 @@ def write_table2(records: dict, out: str | Path, command: str = "") -> Path:
              "real PartNet-Mobility CAD; ours are procedural test splits: compare with that caveat.", ""]
     if any(c.endswith("+dirty") for c in commits):
         lines[2:2] = ["**Made from a dirty working tree: not a clean record.**", ""]
+    runs = {(r["objects"], r.get("objects_requested", r["objects"])) for r in records.values()}
     lines += table_rows(records)
+    if len(runs) > 1 or any(ran < asked for ran, asked in runs):
+        same = on_common_objects(records)
+        lines += ["", "**The records ran different numbers of objects (time-boxed runs: see the refit table's "
+                  "'objects run' column), so the rows above are not measured on the same objects. Below: only the "
+                  "objects every variant of a split ran.**", "",
+                  "## Success % on the objects every variant ran (per split)", ""]
+        lines += [row for row in table_rows(same) if not row.startswith("| paper")]
     lines += ["", "## Moved % (Where2Act's looser rule: more than half of Delta in the commanded direction)", ""]
     lines += table_rows(records, "moved_rate")
     lines += ["", "## Normalised distance |q_T - q_goal| / Delta (lower is better)", ""]
     lines += table_rows(records, "normalised_distance", "{:.2f}")
     lines += ["", "## The refit against the first estimate (executed trials)", "",
               "| split | variant | axis err before (deg) | after | origin err before (revolute, paper conv.) | after | "
-              "trials | trials/min |", "|---|---|---|---|---|---|---|---|"]
+              "trials | objects run (requested) | trials/min |", "|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
     for (split, variant), record in sorted(records.items()):
         r = record["refit"]
         lines.append(f"| {split} | {variant} | {fmt(r['axis_err_deg_before'])} | {fmt(r['axis_err_deg_after'])} | "
                      f"{fmt(r['origin_err_norm_before'])} | {fmt(r['origin_err_norm_after'])} | {r['n_trials']} | "
+                     f"{record['objects']} ({record.get('objects_requested', record['objects'])}) | "
                      f"{record['trials_per_minute']:.1f} |")
     lines += ["", "![axis error per refit](table2_refit.png)", "", "![success per task](table2_success.png)"]
     _plot_refit(records, out / "table2_refit.png")

@@ -59,3 +59,20 @@ def test_table2_flags_dirty_records_and_bad_folders(tmp_path):
     _write(tmp_path, "unseen-instances", "full", _record("full", {"pull-door": 75.0}, [], commit="abc+dirty"))
     md = write_table2(collect(tmp_path), tmp_path / "out").read_text()
     assert "dirty working tree" in md
+
+
+def test_common_objects_compare_like_with_like():
+    from gamma_jax.eval.table2 import on_common_objects
+
+    def trial(obj, ok):
+        return {"task": "pull-door", "object": obj, "category": "cabinet", "success": ok, "moved": ok,
+                "normalised_distance": 0.0 if ok else 1.0}
+
+    full = {**_record("full", {"pull-door": 50.0}, []), "tasks": ["pull-door"],
+            "trials": [trial("a", True), trial("b", False)]}
+    ablation = {**_record("no-adaptation", {"pull-door": 0.0}, []), "tasks": ["pull-door"],
+                "trials": [trial("a", False)]}
+    same = on_common_objects({("unseen-instances", "full"): full, ("unseen-instances", "no-adaptation"): ablation})
+    assert same[("unseen-instances", "full")]["per_task"]["pull-door"]["success_rate"] == 100.0  # only object a
+    assert same[("unseen-instances", "full")]["per_task"]["pull-door"]["n_trials"] == 1
+    assert same[("unseen-instances", "no-adaptation")]["per_task"]["pull-door"]["success_rate"] == 0.0
