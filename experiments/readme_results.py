@@ -141,13 +141,25 @@ def r_grasp(L, f=f"{RESULTS}/grasp/grasp_unseen_instances.json"):
             f"{avg['random_success']:.1f} %), ROC AUC {avg['roc_auc']:.3f}")
 
 
-def r_manip(L):
-    files = [f"{RESULTS}/manipulation/manip_unseen_instances_{v}.json" for v in ("full", "no-adaptation")]
-    recs = [L(f) for f in files]
-    tasks = ", ".join(f"{t} " + " / ".join(f"{r['per_task'][t]['success_rate']:.0f}" for r in recs)
-                      for t in recs[0]["per_task"])
-    return ("manipulation, unseen instances", files, f"{recs[0]['objects']} objects, {recs[0]['n_trials']} trials a "
-            f"variant; success % full / no-adaptation: {tasks}")
+def r_manip(L, f=f"{RESULTS}/manipulation/table2.json"):
+    table = L(f)["table2"]
+    files = [f] + sorted(v["record"] for split in table.values() for v in split.values())
+    parts = []
+    for split, variants in table.items():
+        cells = "; ".join(f"{v} " + " / ".join(f"{m['per_task'][t]['success_rate']:.0f}" if t in m["per_task"]
+                                                else "-" for t in ("push-door", "pull-door", "push-drawer",
+                                                                   "pull-drawer"))
+                          + f" ({m['objects']} obj.)" for v, m in variants.items())
+        parts.append(f"{split}: {cells}")
+    return ("manipulation (Table II), success % push door / pull door / push drawer / pull drawer", files,
+            "; ".join(parts))
+
+
+def r_rollout_mjx(L, f=f"{RESULTS}/rollout/bench_rollout_gpu_mjx.json"):
+    best = max(L(f)["rows"], key=lambda r: r["trials_per_s"])
+    return ("hand rollouts, MJX on one GPU", [f], f"grasp + pull, batch {best['batch']}: {best['trials_per_s']:.0f} "
+            f"trials/s ({best['physics_steps_per_s']:,.0f} physics steps/s, {best['preset']} preset, first call "
+            f"{best['first_call_s']:.0f} s)")
 
 
 def r_proposals(L, f=f"{RESULTS}/proposals_cpu.json"):
@@ -221,7 +233,7 @@ def r_frames(L):
 
 
 SUMMARY = [r_render_cpu, r_render_gpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
-           r_compare, r_scorer, r_grasp, r_manip, r_proposals, r_rollout, r_refit, r_table1, r_real, r_diagnose,
+           r_compare, r_scorer, r_grasp, r_manip, r_proposals, r_rollout, r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose,
            lambda L: r_latency(L, "latency_h100", "one H100"), lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            r_frames]
 UNRECORDED = [  # results with no machine-readable record: named, never quoted
