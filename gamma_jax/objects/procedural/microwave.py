@@ -20,6 +20,18 @@ RANGES = {"width": (0.42, 0.6), "height": (0.25, 0.38), "depth": (0.3, 0.45)}
 OVEN_PROBABILITY = 0.5  # at variety >= 1
 
 
+
+def shell_pieces(depth: float, width: float, z0: float, z1: float, shell: float, rgba) -> list:
+    """The five walls of a box-shaped appliance body open at its front (x = 0): bottom, top, both sides, back."""
+    return [
+        box_piece((0, -width / 2, z0), (depth, width / 2, z0 + shell), "bottom", rgba),
+        box_piece((0, -width / 2, z1 - shell), (depth, width / 2, z1), "top", rgba),
+        box_piece((0, -width / 2, z0 + shell), (depth, -width / 2 + shell, z1 - shell), "side_a", rgba),
+        box_piece((0, width / 2 - shell, z0 + shell), (depth, width / 2, z1 - shell), "side_b", rgba),
+        box_piece((depth - shell, -width / 2 + shell, z0 + shell), (depth, width / 2 - shell, z1 - shell), "back",
+                  rgba),
+    ]
+
 def control_panel_pieces(rng, y_range, z_range, x_face: float, with_dial: bool, rgba):
     """Buttons (small boxes standing 2-4 mm proud), a display, and where the dial goes (centre or None)."""
     y0, y1 = y_range
@@ -84,12 +96,7 @@ def generate_microwave(rng: np.random.Generator, name: str, variety: int = 0) ->
         door_y, panel_y = (-width / 2, width / 2 - panel_w - gap / 2), (width / 2 - panel_w + gap / 2, width / 2)
     divider_y = panel_y[1] if hinge_left else panel_y[0]
     pieces = [
-        box_piece((0, -width / 2, z0), (depth, width / 2, z0 + shell), "bottom", body_rgba),
-        box_piece((0, -width / 2, z1 - shell), (depth, width / 2, z1), "top", body_rgba),
-        box_piece((0, -width / 2, z0 + shell), (depth, -width / 2 + shell, z1 - shell), "side_a", body_rgba),
-        box_piece((0, width / 2 - shell, z0 + shell), (depth, width / 2, z1 - shell), "side_b", body_rgba),
-        box_piece((depth - shell, -width / 2 + shell, z0 + shell), (depth, width / 2 - shell, z1 - shell), "back",
-                  body_rgba),
+        *shell_pieces(depth, width, z0, z1, shell, body_rgba),
         box_piece((0, divider_y - shell / 2, z0 + shell), (depth - shell, divider_y + shell / 2, z1 - shell),
                   "divider", body_rgba),
         box_piece((x_front, panel_y[0], z0), (0, panel_y[1], z1), "control_panel", body_rgba),

@@ -14,7 +14,7 @@ import numpy as np
 from gamma_jax.objects.procedural.builder import APPLIANCE, DARK, GLASS, METAL, STEEL, assemble, box_piece
 from gamma_jax.objects.procedural.flaps import flap_leaf, flap_part
 from gamma_jax.objects.procedural.handles import sample_handle
-from gamma_jax.objects.procedural.microwave import dial_part
+from gamma_jax.objects.procedural.microwave import dial_part, shell_pieces
 from gamma_jax.objects.procedural.parts import PanelStyle
 from gamma_jax.objects.types import ArticulatedObject
 
@@ -59,12 +59,7 @@ def generate_oven(rng: np.random.Generator, name: str) -> ArticulatedObject:
         door_y, door_z = (-width / 2, width / 2 - panel_w - gap / 2), (z0, z1)
         panel_y, panel_z = (width / 2 - panel_w + gap / 2, width / 2), (z0, z1)
     pieces = [
-        box_piece((0, -width / 2, z0), (depth, width / 2, z0 + shell), "bottom", body_rgba),
-        box_piece((0, -width / 2, z1 - shell), (depth, width / 2, z1), "top", body_rgba),
-        box_piece((0, -width / 2, z0 + shell), (depth, -width / 2 + shell, z1 - shell), "side_a", body_rgba),
-        box_piece((0, width / 2 - shell, z0 + shell), (depth, width / 2, z1 - shell), "side_b", body_rgba),
-        box_piece((depth - shell, -width / 2 + shell, z0 + shell), (depth, width / 2 - shell, z1 - shell), "back",
-                  body_rgba),
+        *shell_pieces(depth, width, z0, z1, shell, body_rgba),
         box_piece((x_front, panel_y[0], panel_z[0]), (0, panel_y[1], panel_z[1]), "control_panel", body_rgba),
     ]
     cavity_y = (-width / 2 + shell, width / 2 - shell)
