@@ -134,7 +134,11 @@ def run_demo(category: str = "cabinet", seed: int = 0, out: str | Path = "out/de
     except FileNotFoundError as err:  # no weights: the object half of the demo still stands
         summary["prediction"] = {"skipped": str(err)}
     else:
-        scorer, scorer_source = _load_scorer(predictor, scorer_checkpoint)
+        if checkpoint is not None and scorer_checkpoint is None:  # the shipped scorer reads the shipped network
+            scorer, scorer_source = None, ("none: the shipped scorer was trained on the shipped network's features, "
+                                           "not on --checkpoint's; a random valid grasp (give --scorer to score)")
+        else:
+            scorer, scorer_source = _load_scorer(predictor, scorer_checkpoint)
         summary.update(_run_trial(clock, config, out, obj, folder.name, result.xml_path, seed, predictor, scorer,
                                   scorer_source, pictures))
     return _finish(summary, pictures, clock, config, out, seed)
@@ -179,6 +183,7 @@ def _run_trial(clock, config: DemoConfig, out: Path, obj, name: str, xml_path, s
     trial["task"] = task.name
     rng = np.random.default_rng(seed)
     engine = make_rollout(gscene, config.engine)
+    estimated = None
     try:
         for attempt in range(config.attempts):
             setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
@@ -186,6 +191,8 @@ def _run_trial(clock, config: DemoConfig, out: Path, obj, name: str, xml_path, s
             key = jax.random.fold_in(jax.random.key(seed % 2**31), attempt)
             prepared = prepare_trial_details(task, setup, gscene, predictor, scorer, render, key, "full",
                                              config.manip, rng, stage_fn=clock.start)
+            if prepared.estimate is not None:
+                estimated = prepared  # the latest attempt that got as far as an estimate: drawn even if it failed
             if not prepared.record["failure"]:
                 break
             trial["failed_attempts"].append(prepared.record["failure"])
@@ -195,10 +202,12 @@ def _run_trial(clock, config: DemoConfig, out: Path, obj, name: str, xml_path, s
                      start=setup.start, goal=setup.goal, failure=record["failure"], diagonal=diagonal,
                      object_qpos=np.asarray(setup.object_qpos)[adr].tolist())
         sections = {"trial": trial}
-        if prepared.estimate is None:
+        if estimated is None:
             sections["prediction"] = {"skipped": record["failure"]}
         else:
-            sections["prediction"] = _prediction(prepared, obj, out, name, diagonal, predictor, pictures)
+            sections["prediction"] = _prediction(estimated, obj, out, name, diagonal, predictor, pictures)
+            if estimated is not prepared:
+                sections["prediction"]["attempt"] = "an earlier attempt's cloud (the last one failed before estimation)"
         if record["failure"]:
             return {**sections, "grasp": {"skipped": record["failure"]},
                     "manipulation": {"skipped": record["failure"]}}

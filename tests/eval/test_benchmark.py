@@ -132,6 +132,11 @@ def test_demo_runs_the_pipeline(checkpoint, tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path), "--checkpoint", str(checkpoint)]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["movable_parts"] and Path(summary["picture"]).stat().st_size > 10_000
-    prediction = summary["prediction"]
+    prediction = summary["prediction"]  # an untrained network: the estimate is drawn even when the trial fails
     assert Path(prediction["picture"]).stat().st_size > 10_000 and prediction["parts_visible"] >= 1
+    grasp = summary["grasp"]
+    if "skipped" in grasp:  # the trial failed before a grasp (modeling): the reason is the trial's
+        assert grasp["skipped"] == summary["trial"]["failure"] != ""
+    else:  # the shipped scorer is never applied to another network's features
+        assert grasp["scorer"].startswith("none: the shipped scorer")
     assert ArticulationEstimate.from_json((tmp_path / "cabinet_0000_prediction.json").read_text()).num_points == 2048
