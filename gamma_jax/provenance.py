@@ -11,9 +11,13 @@ import jax
 COMMIT_ENV = "GAMMA_JAX_COMMIT"  # set it where the checkout has no .git (e.g. a copied tree on the GPU machine)
 
 
+RESULTS_DIR = "experiments/results"
+
+
 def git_commit() -> str:
     """$GAMMA_JAX_COMMIT when set (a copied tree whose .git is stale or absent, e.g. on the GPU machine), else the
-    checkout's commit (with '+dirty' when tracked files changed) when this package is a git checkout's, else
+    checkout's commit (with '+dirty' when tracked files outside `experiments/results/` changed: a benchmark writing
+    its records there does not make the code it runs dirty) when this package is a git checkout's, else
     'gamma_jax==VERSION (installed, no checkout)' (a wheel install, whose folder may sit inside another repository)."""
     if os.environ.get(COMMIT_ENV):
         return os.environ[COMMIT_ENV]
@@ -24,8 +28,8 @@ def git_commit() -> str:
         if Path(top.stdout.strip()).resolve() != repo:
             return _installed()
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
-                               capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                f":(exclude){RESULTS_DIR}"], cwd=repo, capture_output=True, text=True, check=True)
         return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return _installed()

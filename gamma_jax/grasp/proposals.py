@@ -25,6 +25,9 @@ all 8192 (every valid grasp on the parts that have fewer than ~150), and 2072 fo
 subset (it loses the rare ones: its width comes from a subsample).
 Pushes. The closed hand's fingertips on a part point, approaching along the inward normal -n, the closing axis spun
 at random about it; valid when the closed hand standing `push_standoff` back (and its sweep) holds no cloud point.
+A `back_push_fraction` of them approach along +n instead: from behind the visible surface, onto the part's hidden
+face a panel's thickness behind the point (a camera that sees the inside of an open door sees only the face that
+pushing would open further; closing it needs the other face). Their sweep lies behind the surface, checked the same.
 Speed (`experiments/bench_proposals.py --config cpu`: valid grasps and pushes per part, CPU and wall seconds, the
 per-cloud checks and normals, the one-off compile per preset and point bucket): `experiments/results/proposals_cpu.md`
 and the `.json` beside it.
@@ -78,6 +81,7 @@ class ProposalConfig:
     collision_margin: float = 0.002
     approach_sweep: float = 0.15  # hand travel from the pre-grasp, swept by the collision boxes
     push_standoff: float = 0.005
+    back_push_fraction: float = 0.0  # of push candidates approaching the surface's hidden side (along +n; see below)
     seed_floor: float = 0.002  # seed weight of flat points (surface variation is ~0 on planes, up to 1/3)
     normal_neighbours: int = 16
     point_bucket: int = 2048  # clouds are padded to a multiple of this (fewer compiled programs)
@@ -98,6 +102,8 @@ class ProposalConfig:
             if not 0 <= getattr(self, count) <= getattr(self, pool):
                 raise ValueError(f"ProposalConfig.{count} ({getattr(self, count)}) must lie in [0, {pool} = "
                                  f"{getattr(self, pool)}]")
+        if not 0.0 <= self.back_push_fraction <= 1.0:
+            raise ValueError(f"ProposalConfig.back_push_fraction must lie in [0, 1], got {self.back_push_fraction}")
         if self.num_grasps + self.num_pushes == 0:
             raise ValueError("ProposalConfig asks for no proposals (num_grasps = num_pushes = 0)")
         if self.min_width >= self.max_width:
@@ -259,7 +265,9 @@ def sample_pushes(key, cloud: SurfaceCloud, config: ProposalConfig) -> Proposals
     m = _count(config.push_candidates, config.chunk)
     k_seed, k_spin = jax.random.split(key)
     seeds = _sample_seeds(k_seed, jnp.where(cloud.part & cloud.valid, 1.0, 0.0), m)
-    p, approach = cloud.points[seeds], -cloud.normals[seeds]
+    step = jnp.arange(m) * config.back_push_fraction  # spread evenly: valid-first truncation keeps both kinds
+    back = jnp.floor(step + config.back_push_fraction) > jnp.floor(step)
+    p, approach = cloud.points[seeds], jnp.where(back[:, None], 1.0, -1.0) * cloud.normals[seeds]
     e1, e2 = orthonormal(approach)
     spin = jax.random.uniform(k_spin, (m, 1), maxval=2 * jnp.pi)
     closing = jnp.cos(spin) * e1 + jnp.sin(spin) * e2

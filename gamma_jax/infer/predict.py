@@ -112,7 +112,18 @@ def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | No
     net_config, variables = load_checkpoint(path)
     if fps is not None:
         net_config = dataclasses.replace(net_config, fps=fps)
-    return Predictor(net_config=net_config, variables=variables, source=str(path))
+    return Predictor(net_config=net_config, variables=variables, source=record_path(path))
+
+
+def record_path(path: str | os.PathLike) -> str:
+    """How a record names a checkpoint: relative to this package's folder's parent when inside it (the shipped
+    weights: `gamma_jax/assets/checkpoints/NAME`, the same from a checkout or an install), else relative to the
+    working directory when below it, else as given."""
+    path = Path(path).resolve()
+    for base in (Path(__file__).resolve().parents[2], Path.cwd().resolve()):
+        if path.is_relative_to(base):
+            return str(path.relative_to(base))
+    return str(path)
 
 
 def default_checkpoint() -> Path:
