@@ -81,7 +81,7 @@ class ProposalConfig:
     collision_margin: float = 0.002
     approach_sweep: float = 0.15  # hand travel from the pre-grasp, swept by the collision boxes
     push_standoff: float = 0.005
-    back_push_fraction: float = 0.0  # of push candidates approaching the surface's hidden side (along +n; see below)
+    back_push_fraction: float = 0.5  # of push candidates approaching the surface's hidden side (along +n; see below)
     seed_floor: float = 0.002  # seed weight of flat points (surface variation is ~0 on planes, up to 1/3)
     normal_neighbours: int = 16
     point_bucket: int = 2048  # clouds are padded to a multiple of this (fewer compiled programs)

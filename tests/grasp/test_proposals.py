@@ -175,7 +175,8 @@ def test_pushes_touch_the_part_along_the_inward_normal(scene, proposals):
     index = pushes.contact_index[:, 0]
     assert np.all(labels[index] == 1)
     np.testing.assert_allclose(pushes.position, points[index], atol=1e-6)
-    np.testing.assert_allclose(np.sum(pushes.rotation[:, :, 2] * -estimated[index], 1), 1.0, atol=1e-5)
+    along = np.sum(pushes.rotation[:, :, 2] * -estimated[index], 1)  # -n: onto the seen face; +n: the hidden one
+    np.testing.assert_allclose(np.abs(along), 1.0, atol=1e-5)
     assert np.all(pushes.width == 0) and np.all(pushes.depth == 0)
     for k in range(len(index)):
         local = (points - pushes.position[k]) @ pushes.rotation[k]
@@ -388,3 +389,23 @@ def test_the_screen_never_rejects_a_valid_grasp(scene, proposals):
     rejected = _certain_rejects(jax.numpy.asarray(points, jax.numpy.float32), jax.numpy.ones(len(points), bool),
                                 jax.numpy.asarray(labels == 1), grasps.contacts[:, 0], turned, grasps.depth, CONFIG)
     assert np.mean(np.asarray(rejected)) > 0.5
+
+
+def test_back_pushes_reach_the_hidden_face_of_a_thin_panel():
+    """A free-standing plate seen from +z: front pushes come down onto it (-n), back pushes up from behind (+n);
+    both kinds are valid (nothing of the cloud lies behind it), in the configured proportion."""
+    grid = np.linspace(-0.15, 0.15, 40)
+    points = np.stack(np.meshgrid(grid, grid), -1).reshape(-1, 2)
+    points = np.concatenate([points, np.zeros((len(points), 1))], 1) + np.array([0.0, 0.0, 0.8])
+    config = dataclasses.replace(CONFIG, num_grasps=0, num_pushes=16, push_candidates=64)
+    counts = {}
+    for fraction in (0.0, 0.5, 1.0):
+        pushes = _valid(propose(jax.random.key(1), points, dataclasses.replace(config, back_push_fraction=fraction)),
+                        gt.ProposalKind.PUSH)
+        approach_z = pushes.rotation[:, 2, 2]  # the camera at the origin sees the plate's -z face: n = -z
+        np.testing.assert_allclose(np.abs(approach_z), 1.0, atol=1e-4)
+        counts[fraction] = (int(np.sum(approach_z > 0)), int(np.sum(approach_z < 0)))  # (front, back)
+    assert counts[0.0] == (16, 0) and counts[1.0] == (0, 16)
+    assert counts[0.5][0] >= 6 and counts[0.5][1] >= 6
+    with pytest.raises(ValueError, match="back_push_fraction"):
+        dataclasses.replace(CONFIG, back_push_fraction=1.5)
