@@ -134,11 +134,16 @@ def r_scorer(L, f="gamma_jax/assets/checkpoints/affordance_gpu/record.json"):
             f"epoch's validation ROC AUC {rec['history'][-1]['val_roc_auc']:.3f} (goal {AUC_GOAL})")
 
 
-def r_grasp(L, f=f"{RESULTS}/grasp/grasp_unseen_instances.json"):
-    rec, avg = L(f), L(f)["average"]
-    return ("grasp benchmark, unseen instances", [f], f"{rec['objects']} objects, {avg['n_parts']} parts, "
-            f"{avg['n_trials']} trials: top-1 success {avg['top1_success']:.1f} % (a random proposal: "
-            f"{avg['random_success']:.1f} %), ROC AUC {avg['roc_auc']:.3f}")
+def r_grasp(L):
+    names = {"unseen_instances": "unseen instances", "unseen_categories": "unseen categories",
+             "real_partnet": "the real objects"}
+    files = [f"{RESULTS}/grasp/grasp_{key}.json" for key in names]
+    parts = []
+    for key, f in zip(names, files):
+        rec, avg = L(f), L(f)["average"]
+        parts.append(f"{names[key]} ({rec['objects']} objects, {avg['n_trials']} trials): top-1 "
+                     f"{avg['top1_success']:.1f} % vs random {avg['random_success']:.1f} %, ROC AUC {avg['roc_auc']:.3f}")
+    return ("grasp benchmark (top-1 vs a random proposal on the same part)", files, "; ".join(parts))
 
 
 def r_manip(L, f=f"{RESULTS}/manipulation/table2.json"):
