@@ -10,6 +10,8 @@
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> bash experiments/gpu_affordance.sh
 set -uo pipefail
 : "${OUT:?set OUT}"
+# the device brings back at most 8 files from $OUT: everything also goes into one tarball at exit
+trap '(cd "$OUT" && tar cf /tmp/affordance_results.tar --exclude affordance.tar . && mv /tmp/affordance_results.tar "$OUT/results.tar")' EXIT
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 G="python3 -m gamma_jax.cli"
 SHARDS=${SHARDS:-3}
@@ -37,7 +39,8 @@ label() {  # split limit seconds
   ls /tmp/labels/"$1"/labels_*.npz | wc -l
 }
 label train "${TRAIN_OBJECTS:-96}" "${LABEL_SECONDS:-230}"; stamp "train labels"
-label validation "${VAL_OBJECTS:-16}" "${VAL_SECONDS:-60}"; stamp "validation labels"
+# each process spends ~40 s loading and compiling before its first object: give validation at least 120 s
+label validation "${VAL_OBJECTS:-16}" "${VAL_SECONDS:-150}"; stamp "validation labels"
 $G train-grasp --config gpu --labels /tmp/labels/train --val-labels /tmp/labels/validation --out /tmp/affordance_gpu \
   2>&1 | tail -3; stamp "scorer"
 rm -rf /tmp/labels/*/mjcf; (cd /tmp && tar cf "$OUT/affordance.tar" affordance_gpu labels)
