@@ -62,6 +62,11 @@ def test_installed_wheel_predicts_with_the_shipped_weights(tmp_path):
                           "--out", "pred.json"], cwd=work, env=env, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     result = json.loads((work / "pred.json").read_text())
-    assert Path(result["checkpoint"]) == target / "gamma_jax" / "assets" / "checkpoints" / "gamma_gpu"
+    assert result["checkpoint"] == "gamma_jax/assets/checkpoints/gamma_gpu"  # records name it package-relative
+    lookup = subprocess.run([sys.executable, "-c", "from gamma_jax.infer.predict import default_checkpoint; "
+                             "print(default_checkpoint())"], cwd=work, env=env, capture_output=True, text=True,
+                            timeout=120)
+    assert Path(lookup.stdout.strip()) == target / "gamma_jax" / "assets" / "checkpoints" / "gamma_gpu", \
+        lookup.stdout + lookup.stderr  # ... and the weights come from the installed package
     (estimate,) = result["estimates"]
     assert len(estimate["point_class"]) == 2048
