@@ -64,11 +64,12 @@ def shard_path(out_dir: Path, spec: ObjectSpec) -> Path:
 
 
 def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *, limit: int | None = None,
-                   cache_dir=None, progress: bool = True) -> dict:
-    """Write the shards of `split` under `out_dir` (resuming), a `manifest.json`, and return a report dict."""
+                   cache_dir=None, progress: bool = True, workers: int | None = None) -> dict:
+    """Write the shards of `split` under `out_dir` (resuming), a `manifest.json`, and return a report dict;
+    `workers` processes build the MJCF models ahead of the renderer (gamma_jax.data.prepare)."""
     from tqdm import tqdm
 
-    from gamma_jax.objects.procedural import generate
+    from gamma_jax.data.prepare import converted_objects
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -89,11 +90,12 @@ def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *
                 repaired.append(path.name)
         todo.append(spec)
     clouds, start = 0, time.perf_counter()
-    bar = tqdm(todo, desc=f"{split}", unit="obj", disable=not progress, dynamic_ncols=True)
-    for spec in bar:
-        obj = generate(spec.category, spec.seed, spec.variety)
-        arrays, scene = render_object(obj, out_dir / "mjcf" / spec.name, object_key(spec.seed), config.states,
-                                      config.views, config.render, cache_dir=cache_dir)
+    converted = converted_objects(todo, [out_dir / "mjcf" / spec.name for spec in todo], cache_dir=cache_dir,
+                                  workers=workers)
+    bar = tqdm(converted, total=len(todo), desc=f"{split}", unit="obj", disable=not progress, dynamic_ncols=True)
+    for spec, xml_path in bar:
+        scene = build_scene(xml_path)
+        arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render)
         meta = {"object": spec.name, "category": spec.category, "split": split, "source": "procedural",
                 "seed": np.int64(spec.seed), "diagonal": np.float64(2 * scene.radius)}
         write_shard(shard_path(out_dir, spec), arrays, meta)

@@ -16,9 +16,9 @@ import numpy as np
 
 from gamma_jax.data.config import DataConfig
 from gamma_jax.data.generate import object_key, render_scene
+from gamma_jax.data.prepare import converted_objects
 from gamma_jax.data.shards import CLOUD_KEYS
 from gamma_jax.data.splits import split_objects
-from gamma_jax.objects.mjcf import convert
 from gamma_jax.sim.scene import build_scene
 
 PART_KEYS = ("part_type", "part_axis", "part_origin", "part_axis_world", "part_origin_world", "part_range",
@@ -26,13 +26,12 @@ PART_KEYS = ("part_type", "part_axis", "part_origin", "part_axis_world", "part_o
 
 
 def render_pool(config: DataConfig, split: str, *, limit: int | None = None, work_dir: str | Path | None = None,
-                cache_dir=None, progress: bool = True) -> dict[str, np.ndarray]:
+                cache_dir=None, progress: bool = True, workers: int | None = None) -> dict[str, np.ndarray]:
     """Every sample of `split` (the first `limit` objects) as stacked arrays under the shard keys, plus per-sample
     `category`, `object`, `split` (str) and `diagonal` (f8). Per-part arrays are padded to the split's largest part
-    count with part_type 0 (and NaN ranges); `qpos` to the largest joint count with zeros."""
+    count with part_type 0 (and NaN ranges); `qpos` to the largest joint count with zeros. `workers` processes
+    build the MJCF models ahead of the renderer (gamma_jax.data.prepare; None: by the machine's CPUs)."""
     from tqdm import tqdm
-
-    from gamma_jax.objects.procedural import generate
 
     specs = split_objects(config, split)[:limit]
     if not specs:
@@ -40,11 +39,12 @@ def render_pool(config: DataConfig, split: str, *, limit: int | None = None, wor
     per_object, start = [], time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(work_dir) if work_dir is not None else Path(scratch)
-        bar = tqdm(specs, desc=f"render {split}", unit="obj", disable=not progress, dynamic_ncols=True)
-        for spec in bar:
-            obj = generate(spec.category, spec.seed, spec.variety)
-            result = convert(obj, root / spec.name, cache_dir=cache_dir)
-            scene = build_scene(result.xml_path)
+        converted = converted_objects(specs, [root / spec.name for spec in specs], cache_dir=cache_dir,
+                                      workers=workers)
+        bar = tqdm(converted, total=len(specs), desc=f"render {split}", unit="obj", disable=not progress,
+                   dynamic_ncols=True)
+        for spec, xml_path in bar:
+            scene = build_scene(xml_path)
             arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render)
             samples = arrays["points"].shape[0]
             arrays.update(category=np.full(samples, spec.category), object=np.full(samples, spec.name),
