@@ -33,20 +33,24 @@ def main() -> None:
     parser.add_argument("--limit", type=int, default=32, help="first objects of the validation split")
     parser.add_argument("--views", type=int, default=2)
     parser.add_argument("--backend", default="native")
+    parser.add_argument("--variety", type=int, default=0,
+                        help="procedural generator level of the validation objects (data.object_variety)")
     args = parser.parse_args()
 
     predictors = [load_predictor(path) for path in args.checkpoints]
     data = get_config("gpu")
     render = dataclasses.replace(data.render, backend=args.backend, num_points=predictors[0].net_config.num_points)
-    data = dataclasses.replace(data, states=1, views=args.views, render=render)
+    data = dataclasses.replace(data, states=1, views=args.views, render=render, object_variety=args.variety)
     samples = list(samples_from_arrays(render_pool(data, "validation", limit=args.limit)))
     rows = []
     for path, predictor in zip(args.checkpoints, predictors):
         results = evaluate_modeling(samples, lambda points, up=None, p=predictor: p(points, up=up))
         rows.append({"checkpoint": path, **{k: results["average"][k] for k in KEYS},
-                     "per_category_ap75": {c: m["ap75"] for c, m in results["per_category"].items()}})
+                     "per_category_ap75": {c: m["ap75"] for c, m in results["per_category"].items()},
+                     "per_category_axis_err_deg": {c: m["axis_err_deg"] for c, m in results["per_category"].items()}})
     report = {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
-              "split": "validation", "objects": args.limit, "views": args.views, "states": 1, "seed": data.seed,
+              "split": "validation", "variety": args.variety, "objects": args.limit, "views": args.views, "states": 1,
+              "seed": data.seed,
               "backend": args.backend, "clouds": len(samples),
               "command": "python " + " ".join(["experiments/compare_checkpoints.py", *sys.argv[1:]]), "rows": rows}
     out = Path(args.out)
@@ -55,13 +59,16 @@ def main() -> None:
     categories = sorted(rows[0]["per_category_ap75"])
     lines = [f"# Checkpoints on validation ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`; {len(samples)} views of the first "
-             f"{args.limit} validation objects (seed {data.seed}), default inference.", "",
+             f"{args.limit} validation objects (seed {data.seed}, generator variety {args.variety}), default "
+             "inference.", "",
              "| checkpoint | AP75 | type % | axis deg | origin (diag-2 x 100) | "
-             + " | ".join(f"AP75 {c}" for c in categories) + " |", "|---" * (5 + len(categories)) + "|"]
+             + " | ".join(f"AP75 {c}" for c in categories) + " | "
+             + " | ".join(f"axis {c}" for c in categories) + " |", "|---" * (5 + 2 * len(categories)) + "|"]
     for r in rows:
         lines.append(f"| `{r['checkpoint']}` | {r['ap75']:.1f} | {r['type_acc']:.1f} | {r['axis_err_deg']:.2f} | "
                      f"{r['origin_err_norm']:.2f} | "
-                     + " | ".join(f"{r['per_category_ap75'][c]:.1f}" for c in categories) + " |")
+                     + " | ".join(f"{r['per_category_ap75'][c]:.1f}" for c in categories) + " | "
+                     + " | ".join(f"{r['per_category_axis_err_deg'][c]:.2f}" for c in categories) + " |")
     (out / "compare.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
