@@ -117,8 +117,11 @@ def eval_grasp(args: argparse.Namespace) -> int:
     render = dataclasses.replace(preset(args, "render", args.render), num_points=predictor.net_config.num_points)
     config = preset(args, "grasp", args.config)
     config = dataclasses.replace(config, states=args.states, views=args.views)
+    out = Path(args.out)
+    figures_dir = out.with_name(out.stem + "_figures") if args.figures > 0 else None
     results = run_grasp_benchmark(benchmark_objects(args), predictor, load_scorer_for(predictor, args.scorer),
-                                  render, config, seed=args.seed, engine_name=args.engine, cache_dir=args.cache_dir)
+                                  render, config, seed=args.seed, engine_name=args.engine, cache_dir=args.cache_dir,
+                                  figures_dir=figures_dir, max_figures=args.figures)
     write_grasp_report(results, args.out, _command())
     print_json({"out": args.out, "average": results["average"]})
     return 0
@@ -164,6 +167,8 @@ def _benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--cache-dir", default=None)
     parser.add_argument("--out", required=True, help="FILE.json (a FILE.md is written beside it)")
+    parser.add_argument("--figures", type=int, default=3,
+                        help="PNGs of the first N objects' proposals by score, in FILE_figures/ (0: none)")
 
 
 def register_data(data_sub) -> None:

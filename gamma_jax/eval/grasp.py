@@ -35,8 +35,11 @@ def group_metrics(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray) ->
 
 
 def run_grasp_benchmark(objects, predictor, scorer, render_config, config: GraspDataConfig, *, seed: int,
-                        engine_name: str = "native", cache_dir=None, progress: bool = True) -> dict:
-    """`objects`: (name, category, ArticulatedObject) triples. Returns the benchmark dict (see module doc)."""
+                        engine_name: str = "native", cache_dir=None, progress: bool = True,
+                        figures_dir=None, max_figures: int = 6) -> dict:
+    """`objects`: (name, category, ArticulatedObject) triples. Returns the benchmark dict (see module doc). With
+    `figures_dir`, the first `max_figures` objects' first simulated part gets a PNG: its simulated proposals coloured
+    by score, the top-1 drawn as a hand, the proposals that succeeded in simulation listed in the title."""
     from tqdm import tqdm
 
     from gamma_jax.objects.mjcf import convert
@@ -49,20 +52,25 @@ def run_grasp_benchmark(objects, predictor, scorer, render_config, config: Grasp
     per_object = []
     started = time.perf_counter()
     trials = 0
+    figures: list[Path] = []
     with tempfile.TemporaryDirectory() as work:
         for index, (name, category, obj) in enumerate(tqdm(objects, desc="grasp benchmark", unit="obj",
                                                             disable=not progress, dynamic_ncols=True)):
             result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
             gscene = build_gripper_scene(result.xml_path, config.gripper)
             engine = make_rollout(gscene, engine_name)
+            examples = [] if figures_dir is not None and len(figures) < max_figures else None
             try:
                 arrays = label_object(gscene, engine, predictor, render_config, seed + index,
-                                      2 * gscene.scene.radius, config)
+                                      2 * gscene.scene.radius, config, examples=examples)
             finally:
                 getattr(engine, "close", lambda: None)()
             if not arrays:
                 continue
             scores = np.asarray(score(scorer_config, params, inputs_from_arrays(arrays)))
+            if examples:
+                figures.append(plot_example(Path(figures_dir) / f"{index:03d}_{name}.png", examples[0], scores,
+                                            arrays, f"{name} ({category})", config))
             trials += len(scores)
             per_object.append({"name": name, "category": category, "scores": scores,
                                "labels": arrays["success"].astype(np.float64),
@@ -76,7 +84,22 @@ def run_grasp_benchmark(objects, predictor, scorer, render_config, config: Grasp
             "objects": len(objects), "objects_with_trials": len(per_object), "trials": trials,
             "seconds": seconds, "trials_per_s": trials / max(seconds, 1e-9), "seed": seed,
             "commit": git_commit(), "device": device_description(), "engine": engine_name,
-            "date": datetime.date.today().isoformat()}
+            "date": datetime.date.today().isoformat(), "figures": [f.name for f in figures]}
+
+
+def plot_example(path: Path, example: dict, scores: np.ndarray, arrays: dict, name: str,
+                 config: GraspDataConfig) -> Path:
+    """The PNG of one (cloud, part): its simulated proposals coloured by the scorer, the top-1 as a hand."""
+    from gamma_jax.grasp.plot import plot_proposals
+
+    rows = np.nonzero((arrays["cloud"] == example["cloud"]) & (arrays["part"] == example["part"]))[0]
+    part_scores, success = scores[rows], arrays["success"][rows].astype(bool)
+    top = int(np.argmax(part_scores))
+    title = (f"{name}: {len(rows)} simulated grasps, {int(success.sum())} succeed; top-1 #{top} "
+             f"(score {part_scores[top]:.2f}) {'succeeds' if success[top] else 'fails'}; random {success.mean():.0%}")
+    return plot_proposals(path, example["points"], example["proposals"], part_scores, part=example["part_mask"],
+                          chosen=top, hand=config.proposal, camera_rotation=example["camera_rotation"],
+                          camera_position=example["camera_position"], title=title)
 
 
 def _merge(rows: list[dict]) -> dict:
@@ -100,6 +123,8 @@ def write_grasp_report(results: dict, out_json: str | Path, command: str = "") -
              f"Command: `{command}`  ", f"Commit `{results['commit']}`, seed {results['seed']}, engine "
              f"{results['engine']}: {results['trials']} simulated grasps on {results['objects_with_trials']} of "
              f"{results['objects']} objects, {results['trials_per_s']:.1f} trials/s end to end.", "",
+             *([f"Figures (proposals coloured by score, top-1 as a hand): {', '.join(results['figures'])}", ""]
+               if results.get("figures") else []),
              "| category | top-1 success % | random proposal % | ROC AUC | parts | trials |", "|---|---|---|---|---|---|"]
     for name, m in [*results["per_category"].items(), ("average", results["average"])]:
         if not m:

@@ -74,10 +74,12 @@ def to_world(points_c: np.ndarray, rotation_wc: np.ndarray, position_w: np.ndarr
 
 
 def label_object(gscene: GripperScene, engine, predictor, render_config, seed: int, diagonal: float,
-                 config: GraspDataConfig, *, infer_config=None) -> dict[str, np.ndarray]:
+                 config: GraspDataConfig, *, infer_config=None, examples: list | None = None) -> dict[str, np.ndarray]:
     """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, part, cloud}.
 
-    `seed` decides the states, cameras and proposals (with `config.seed`)."""
+    `seed` decides the states, cameras and proposals (with `config.seed`). When `examples` is a list, the first
+    simulated (cloud, part)'s geometry is appended to it (points, the simulated proposals in trial order, the part
+    mask, the camera pose) for figures."""
     from gamma_jax.data.generate import render_scene
     from gamma_jax.eval.metrics import iou_matrix
     from gamma_jax.infer import InferConfig, estimate_articulation
@@ -126,6 +128,11 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                                    arrays["part_axis_world"][sample][k], arrays["part_origin_world"][sample][k],
                                    tcp, rot_w, np.asarray(chosen.width), displacement, config.trial)
             inputs = scorer_inputs(points, outputs, part, chosen, up, predictor.net_config.input_frame)
+            if examples is not None and not rows:
+                mask = np.zeros(len(points), bool)
+                mask[np.asarray(part.point_indices)] = True
+                examples.append({"cloud": sample, "part": k, "points": points, "proposals": chosen, "part_mask": mask,
+                                 "camera_rotation": rotation_wc, "camera_position": position_w})
             rows.append({**{f"x_{name}": np.asarray(getattr(inputs, name)) for name in FIELDS},
                          "success": labels.success, "held": labels.held, "moved": labels.moved,
                          "displacement": labels.displacement.astype(np.float32),
