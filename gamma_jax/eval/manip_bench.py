@@ -31,7 +31,7 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
     from gamma_jax.sim.rollout import make_rollout
 
     gripper = gripper or GripperConfig.cpu()
-    trials, absent, steps = [], {}, 0
+    trials, absent, steps, timing = [], {}, 0, []
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
         bar = tqdm(objects, desc=f"manipulation ({variant})", unit="obj", disable=not progress, dynamic_ncols=True)
@@ -40,6 +40,7 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
             if deadline_s is not None and time.perf_counter() - started > deadline_s:
                 break
             ran += 1
+            object_start = time.perf_counter()
             result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
             gscene = build_gripper_scene(result.xml_path, gripper)
             engine = make_rollout(gscene, engine_name)
@@ -53,6 +54,9 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
             trials += out["trials"]
             absent[name] = out["absent"]
             steps += out["steps"]
+            timing.append({"object": name, "trials": len(out["trials"]), "steps": out["steps"],
+                           "seconds": time.perf_counter() - object_start, "prepare_s": out["prepare_s"],
+                           "execute_s": out["execute_s"]})
             done = [r for r in trials if "final" in r]
             bar.set_postfix(trials=len(trials), success=f"{sum(r['success'] for r in trials) / max(len(trials), 1):.2f}",
                             ran=len(done))
@@ -61,9 +65,23 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
     return {**summary, "variant": variant, "tasks": [t.name for t in tasks], "objects": ran,
             "objects_requested": len(objects), "deadline_s": deadline_s,
             "trials": trials, "absent": absent, "n_trials": len(trials), "physics_steps": steps, "seconds": seconds,
-            "trials_per_minute": 60.0 * len(trials) / max(seconds, 1e-9), "engine": engine_name, "seed": seed,
+            "trials_per_minute": 60.0 * len(trials) / max(seconds, 1e-9), **steady_state(timing),
+            "per_object_timing": timing, "engine": engine_name, "seed": seed,
             "trials_per_task_and_object": config.trials, "commit": git_commit(), "device": device_description(),
             "date": datetime.date.today().isoformat()}
+
+
+def steady_state(timing: list[dict]) -> dict:
+    """Throughput without the first object (which pays every compile): trials/min, physics steps a trial, and the
+    share of time in perception + grasp choice vs execution; None with fewer than two objects."""
+    rest = [t for t in timing[1:] if t["trials"]]
+    if not rest:
+        return {"steady_trials_per_minute": None, "steady_prepare_fraction": None, "steps_per_trial": None}
+    seconds = sum(t["seconds"] for t in rest)
+    trials = sum(t["trials"] for t in rest)
+    return {"steady_trials_per_minute": 60.0 * trials / max(seconds, 1e-9),
+            "steady_prepare_fraction": sum(t["prepare_s"] for t in rest) / max(seconds, 1e-9),
+            "steps_per_trial": sum(t["steps"] for t in rest) / trials}
 
 
 def write_manipulation_report(results: dict, out_json: str | Path, command: str = "") -> Path:
@@ -83,7 +101,11 @@ def write_manipulation_report(results: dict, out_json: str | Path, command: str 
              + (f" (of {results['objects_requested']} requested: stopped at the {results['deadline_s']:.0f} s deadline)"
                 if results.get("objects_requested", results["objects"]) > results["objects"] else "") + " "
              f"({results['trials_per_task_and_object']} a task and object), {results['physics_steps']} physics steps, "
-             f"{results['trials_per_minute']:.1f} whole-pipeline trials/min.", "",
+             f"{results['trials_per_minute']:.1f} whole-pipeline trials/min"
+             + (f" ({results['steady_trials_per_minute']:.1f} after the first object, which compiles; "
+                f"{100 * results['steady_prepare_fraction']:.0f} % of it perception and grasp choice, "
+                f"{results['steps_per_trial']:.0f} physics steps a trial)"
+                if results.get("steady_trials_per_minute") is not None else "") + ".", "",
              "| task | success % (q_T within 0.15 Delta of the goal) | moved % (Where2Act) | normalised distance | trials |",
              "|---|---|---|---|---|"]
     for task, m in results["per_task"].items():

@@ -15,6 +15,7 @@ and the cloud, estimate, proposals and scores behind it) and `execute_prepared` 
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import jax
 import numpy as np
@@ -167,13 +168,15 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
 
 def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, tasks, variant: str,
                config: ManipBenchConfig, seed: int, diagonal: float, category: str, infer_config=None) -> dict:
-    """Every trial of every task on one object: {"trials": [records], "absent": [task names], "steps": int}."""
+    """Every trial of every task on one object: {"trials": [records], "absent": [task names], "steps": int,
+    "prepare_s": perception + grasp choice, "execute_s": the batched execution with its refits}."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}: expected one of {VARIANTS}")
     rng = np.random.default_rng(seed)
     scene, model = gscene.scene, gscene.model
     adr = model.jnt_qposadr[scene.part_joints]
     prepared, absent = [], []
+    started = time.perf_counter()
     for t, task in enumerate(tasks):
         for trial in range(config.trials):
             setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
@@ -185,7 +188,9 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
             prepared.append((setup, prepare_trial(task, setup, gscene, predictor, scorer, render_config, key,
                                                   variant, config, rng, infer_config)))
     runnable = [(s, r) for s, r in prepared if not r["failure"]]
+    prepared_at = time.perf_counter()
     done = execute_prepared(gscene, engine, runnable, variant, config, diagonal)
+    executed_at = time.perf_counter()
     steps = 0 if done is None else done.physics_steps * len(runnable)
     trials = []
     for setup, record in prepared:
@@ -193,7 +198,8 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
             record.update(success=False, moved=False, normalised_distance=1.0)
         trials.append({k: _plain(v) for k, v in record.items() if k not in ("object_qpos",)}
                       | {"category": category})
-    return {"trials": trials, "absent": sorted(set(absent)), "steps": steps}
+    return {"trials": trials, "absent": sorted(set(absent)), "steps": steps, "prepare_s": prepared_at - started,
+            "execute_s": executed_at - prepared_at}
 
 
 def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, config: ManipBenchConfig,
