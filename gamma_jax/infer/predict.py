@@ -38,6 +38,11 @@ class Predictor:
     net_config: NetConfig
     variables: dict
     source: str
+    permutations: int = 1  # test-time ensemble over orderings of the cloud (see permutation_ensemble)
+
+    def __post_init__(self):
+        if isinstance(self.permutations, bool) or not isinstance(self.permutations, int) or self.permutations < 1:
+            raise ValueError(f"Predictor.permutations must be an int >= 1, got {self.permutations!r}")
 
     def _prepare(self, points, up):
         """(batch (B, N, 3) float32, rotations (B, 3, 3), whether `points` was one cloud), checked."""
@@ -57,7 +62,7 @@ class Predictor:
         from gamma_jax.infer.device import device_tables
 
         batch, rotation, single = self._prepare(points, up)
-        result = _network_estimator(self.net_config, infer_config)(
+        result = _network_estimator(self.net_config, infer_config, self.permutations)(
             self.variables, jnp.asarray(batch), jnp.asarray(rotation), device_tables(batch.shape[1], infer_config))
         return jax.tree.map(lambda value: value[0], result) if single else result
 
@@ -66,15 +71,44 @@ class Predictor:
         (`evaluate_modeling`'s predict_fn is the Predictor itself). `up`: the world's up direction in the camera frame, (3,) or (B, 3); needed by networks that take
         gravity-levelled clouds (`net_config.input_frame == "level"`), ignored by camera-frame ones."""
         batch, rotation, single = self._prepare(points, up)
-        outputs = jax.device_get(_network(self.net_config)(self.variables, jnp.asarray(batch), jnp.asarray(rotation)))
+        outputs = jax.device_get(_network(self.net_config, self.permutations)(self.variables, jnp.asarray(batch),
+                                                                             jnp.asarray(rotation)))
         return jax.tree.map(lambda value: value[0], outputs) if single else outputs
 
 
-def _run_network(net_config: NetConfig):
+def permutation_ensemble(net_config: NetConfig, variables, normalised, out: NetOutput, permutations: int) -> NetOutput:
+    """`out` with its segmentation logits and axis directions averaged over the network run on `permutations`
+    orderings of each cloud (the first is `out`'s own; the others fixed pseudo-random, so results are
+    deterministic). The network's sampling (FPS from the first point, ball queries) depends on the order, so each
+    ordering is a slightly different look at the same cloud. Directions are sign-aligned to the first run before
+    averaging. Offsets and projections stay the first run's: on 48 validation views (gamma_gpu, K=4) averaging them
+    too cost origin accuracy (3.34 -> 3.93), while logits + directions halved the axis error (1.29 -> 0.62 deg) and
+    kept AP75 and origin (experiments/results/test_time_permutations/)."""
+    batch, n = normalised.shape[:2]
+    others = permutations - 1
+    orders = jnp.stack([jax.random.permutation(jax.random.fold_in(jax.random.key(0), k), n)
+                        for k in range(1, permutations)])  # (K-1, N)
+    inverse = jnp.argsort(orders, axis=-1)
+    extra = forward(net_config, variables, normalised[:, orders].reshape(batch * others, n, 3), train=False)
+
+    def back(values):  # (B (K-1), N, C) in each ordering -> (B, K-1, N, C) in the cloud's own order
+        values = values.reshape(batch, others, n, -1)
+        return jnp.take_along_axis(values, inverse[None, :, :, None], axis=2)
+
+    directions = back(extra.direction)
+    signs = jnp.sign(jnp.sum(directions * out.direction[:, None], axis=-1, keepdims=True))
+    directions = jnp.where(signs == 0, 1.0, signs) * directions
+    return out.replace(seg_logits=(out.seg_logits + back(extra.seg_logits).sum(1)) / permutations,
+                       direction=(out.direction + directions.sum(1)) / permutations)
+
+
+def _run_network(net_config: NetConfig, permutations: int = 1):
     def run(variables, points, rotation):
         # rotation: input-from-camera (B, 3, 3); the vector outputs turn back with its transpose
         normalised, _, scale = normalize_cloud(rotate_vectors(points, rotation))
         out = forward(net_config, variables, normalised, train=False)
+        if permutations > 1:
+            out = permutation_ensemble(net_config, variables, normalised, out, permutations)
         back = rotation.swapaxes(-1, -2)
         return out.replace(offset=rotate_vectors(denormalize_lengths(out.offset, scale), back),
                            projection=rotate_vectors(denormalize_lengths(out.projection, scale), back),
@@ -83,16 +117,16 @@ def _run_network(net_config: NetConfig):
 
 
 @functools.lru_cache(maxsize=4)
-def _network(net_config: NetConfig):
-    return jax.jit(_run_network(net_config))
+def _network(net_config: NetConfig, permutations: int = 1):
+    return jax.jit(_run_network(net_config, permutations))
 
 
 @functools.lru_cache(maxsize=8)
-def _network_estimator(net_config: NetConfig, infer_config: InferConfig):
+def _network_estimator(net_config: NetConfig, infer_config: InferConfig, permutations: int = 1):
     """jit(network, then `device.estimate_on_device` vmapped over the batch)."""
     from gamma_jax.infer.device import estimate_on_device
 
-    run = _run_network(net_config)
+    run = _run_network(net_config, permutations)
 
     def fused(variables, points, rotation, tables):
         outputs = run(variables, points, rotation).replace(global_feature=None)
@@ -100,9 +134,11 @@ def _network_estimator(net_config: NetConfig, infer_config: InferConfig):
     return jax.jit(fused)
 
 
-def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | None = None) -> Predictor:
+def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | None = None,
+                   permutations: int = 1) -> Predictor:
     """A Predictor from `checkpoint` (default: the shipped weights, see `default_checkpoint`); `fps` picks the
-    sampling mode ("exact", "fused" (same indices, one GPU kernel), "strided") without changing the weights."""
+    sampling mode ("exact", "fused" (same indices, one GPU kernel), "strided") without changing the weights;
+    `permutations` > 1 averages the network over that many orderings of each cloud (`permutation_ensemble`)."""
     from gamma_jax.training.checkpoint import load_checkpoint
 
     path = Path(checkpoint) if checkpoint is not None else default_checkpoint()
@@ -112,7 +148,7 @@ def load_predictor(checkpoint: str | os.PathLike | None = None, *, fps: str | No
     net_config, variables = load_checkpoint(path)
     if fps is not None:
         net_config = dataclasses.replace(net_config, fps=fps)
-    return Predictor(net_config=net_config, variables=variables, source=record_path(path))
+    return Predictor(net_config=net_config, variables=variables, source=record_path(path), permutations=permutations)
 
 
 def record_path(path: str | os.PathLike) -> str:
