@@ -14,7 +14,8 @@ def modeling(args: argparse.Namespace) -> int:
     from gamma_jax.eval.modeling_benchmark import run_on_folders
     from gamma_jax.infer.predict import load_predictor
 
-    results = run_on_folders(args.objects, load_predictor(args.checkpoint), args.out, states=args.states,
+    results = run_on_folders(args.objects, load_predictor(args.checkpoint, permutations=args.permutations), args.out,
+                             states=args.states,
                              views=args.views, seed=args.seed, render=preset(args, "render", args.config),
                              sensor=preset(args, "sensor", args.sensor), infer_config=preset(args, "infer", args.infer),
                              cache_dir=args.cache_dir)
@@ -29,11 +30,18 @@ def table1(args: argparse.Namespace) -> int:
     sensors = [("clean", configs.get("sensor", "off"))]
     if args.robustness:
         sensors.append(("realistic", configs.get("sensor", "realistic")))
-    results = run_table_one(preset(args, "data", args.config), load_predictor(args.checkpoint), args.out,
+    predictor = load_predictor(args.checkpoint, permutations=args.permutations)
+    results = run_table_one(preset(args, "data", args.config), predictor, args.out,
                             limit=args.limit, sensors=sensors, infer_config=preset(args, "infer", args.infer),
                             seed=args.seed, command="gamma-jax " + " ".join(sys.argv[1:]))
     print_json({k: v["average"] for k, v in results.items()}, indent=1)
     return 0
+
+
+def add_permutations(parser) -> None:
+    parser.add_argument("--permutations", type=int, default=1,
+                        help="test-time ensemble: average the network over K orderings of each cloud "
+                             "(infer.predict.permutation_ensemble; K network runs a cloud)")
 
 
 def register(sub) -> None:
@@ -50,6 +58,7 @@ def register(sub) -> None:
     add_preset(mod, "infer", "default", flag="--infer", what="clustering and voting")
     add_overrides(mod, ("render", "sensor", "infer"))
     mod.add_argument("--checkpoint", default=None)
+    add_permutations(mod)
     mod.add_argument("--cache-dir", default=None)
     mod.add_argument("--out", required=True)
     mod.set_defaults(func=modeling)
@@ -62,6 +71,7 @@ def register(sub) -> None:
     tab.add_argument("--robustness", action="store_true", help="also under the realistic sensor preset")
     tab.add_argument("--seed", type=int, default=0)
     tab.add_argument("--checkpoint", default=None)
+    add_permutations(tab)
     tab.add_argument("--out", required=True)
     tab.set_defaults(func=table1)
     from gamma_jax.cli.grasp import register_eval

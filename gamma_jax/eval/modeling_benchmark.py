@@ -91,7 +91,8 @@ def run_on_folders(object_dirs: Sequence[str | Path], predictor, out_json: str |
     samples = with_sensor(folder_samples(object_dirs, states, views, seed, render, cache_dir=cache_dir), sensor, seed)
     config = {"objects": [str(d) for d in object_dirs], "states": states, "views": views,
               "render": dataclasses.asdict(render), "sensor": dataclasses.asdict(sensor),
-              "checkpoint": predictor.source}
+              "checkpoint": predictor.source,
+              "permutations": getattr(predictor, "permutations", 1)}
     return evaluate_and_report(samples, predictor, out_json, config=config, seed=seed, infer_config=infer_config)
 
 
@@ -114,7 +115,8 @@ def run_table_one(data_config, predictor, out_dir: str | Path, *, limit: int | N
         for label, sensor in sensors:
             samples = with_sensor(clean, sensor, seed)
             config = {"data": dataclasses.asdict(data_config), "split": split, "limit": limit,
-                      "sensor": dataclasses.asdict(sensor), "checkpoint": predictor.source}
+                      "sensor": dataclasses.asdict(sensor), "checkpoint": predictor.source,
+                      "permutations": getattr(predictor, "permutations", 1)}
             results = evaluate_and_report(samples, predictor, out_dir / f"{split}_{label}.json", config=config,
                                           seed=seed, infer_config=infer_config,
                                           title=f"Articulation modeling, {split}, sensor {label}")
@@ -123,7 +125,9 @@ def run_table_one(data_config, predictor, out_dir: str | Path, *, limit: int | N
     from gamma_jax.provenance import device_description, git_commit
 
     made = (f"Made by `{command}` " if command else "Made ") + (
-        f"with checkpoint `{predictor.source}`, commit {git_commit()}, on {device_description()}; "
+        f"with checkpoint `{predictor.source}`"
+        + (f" (ensemble of {predictor.permutations} orderings)" if getattr(predictor, "permutations", 1) > 1 else "")
+        + f", commit {git_commit()}, on {device_description()}; "
         f"{data_config.states} states x {data_config.views} views an object, "
         f"{'all' if limit is None else f'the first {limit}'} objects of each split. Network input frame: "
         + ("gravity-levelled (the camera's up is known, gamma_jax/data/frames.py; the authors feed the raw camera "
