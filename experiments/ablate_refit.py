@@ -6,13 +6,23 @@ Run it on the validation split: settings are chosen on training objects, never o
 (its benchmark seed: `--seed` + its index in the split, as `eval manipulation` draws it) every trial
 of the four tasks is prepared once (render -> estimate -> proposals -> scorer, `eval.manipulation`), then executed
 under each variant below with the same engine; per trial: success (the protocol), the axis error (deg) before the
-first segment and after every refit, and the joint type after each refit. Variants:
+first segment and after every refit, the origin error (cm and % of the half-diagonal, as `eval manipulation`)
+likewise, and the joint type after each refit. Variants (the refit settings named explicitly, so a name means the
+same settings whatever the shipped defaults are; `refit` alone is the shipped ExecuteConfig):
 - `open-loop`: no refit (the `no-adaptation` variant);
-- `refit`: the shipped ExecuteConfig (RefitConfig: type re-decided from the data);
-- `refit-keep-type`: the same with `redecide_type=False`;
+- `refit`: the shipped ExecuteConfig;
+- `refit-paper`: the paper's loss only (no MAP prior, no held-out acceptance: the refit before issue 13's fix);
+- `refit-keep-type`: the shipped settings with `redecide_type=False`;
 - `refit-pull-only`: refits on pulls (the hand holds the part) but not on pushes (a sliding contact point is not a
-  point of the part: its path need not follow the joint).
-Writes JSON (config, commit, device, per-trial rows) and a markdown table; for ratios only on a loaded CPU.
+  point of the part: its path need not follow the joint);
+- `refit-map`: the paper's loss + the bounded MAP prior toward the network's estimate (axis 2 mm / 0.05 rad,
+  type change 5 mm; `refit.prior_penalty`);
+- `refit-accept`: the paper's loss, a refit kept only when its fit on the earlier 70 % of the points predicts the
+  latest 30 % better than the estimate it would replace (`holdout_fraction=0.3`);
+- `refit-map-accept`: both;
+- `refit-map-push3`: `refit-map`, pushes refit only from the third segment on (`push_refit_after=3`).
+Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
+only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (pickle) for a rerun with other variants.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ import argparse
 import dataclasses
 import datetime
 import json
+import pickle
 import tempfile
 import time
 from pathlib import Path
@@ -28,10 +39,27 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from gamma_jax.eval.manipulation import (ManipBenchConfig, axis_error_deg, execute_prepared, prepare_trial)
+from gamma_jax.eval.manipulation import axis_error_deg, execute_prepared, origin_error, prepare_trial
 from gamma_jax.manip.tasks import outcome, parse_tasks, sample_trial
 
-VARIANTS = ("open-loop", "refit", "refit-keep-type", "refit-pull-only")
+PAPER = dict(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
+MAP = dict(PAPER, prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005)
+ACCEPT = dict(PAPER, holdout_fraction=0.3)
+# name: (RefitConfig overrides, ExecuteConfig overrides); open-loop and refit-pull-only are handled in run_variant
+VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {}),
+            "refit-keep-type": (dict(redecide_type=False), {}), "refit-pull-only": ({}, {}),
+            "refit-map": (MAP, {}), "refit-accept": (ACCEPT, {}),
+            "refit-map-accept": (dict(MAP, holdout_fraction=0.3), {}),
+            "refit-map-push3": (MAP, dict(push_refit_after=3))}
+
+
+def variant_config(name, config):
+    """The benchmark config with variant `name`'s refit and execution settings."""
+    refit_overrides, execute_overrides = VARIANTS[name]
+    execute = config.execute
+    execute = dataclasses.replace(execute, refit=dataclasses.replace(execute.refit, **refit_overrides),
+                                  **execute_overrides)
+    return dataclasses.replace(config, execute=execute)
 
 
 def prepare_object(gscene, predictor, scorer, render, tasks, config, seed, diagonal):
@@ -56,10 +84,7 @@ def prepare_object(gscene, predictor, scorer, render, tasks, config, seed, diago
 def run_variant(name, gscene, engine, prepared, config, diagonal):
     """Rows of one variant: executes copies of the prepared records (pushes and pulls as separate batches for
     `refit-pull-only`)."""
-    refit = config.execute.refit
-    if name == "refit-keep-type":
-        config = dataclasses.replace(config, execute=dataclasses.replace(
-            config.execute, refit=dataclasses.replace(refit, redecide_type=False)))
+    config = variant_config(name, config)
     groups = [[(s, dict(r)) for s, r in prepared]]
     if name == "refit-pull-only":
         groups = [[(s, dict(r)) for s, r in prepared if r["push"]], [(s, dict(r)) for s, r in prepared if not r["push"]]]
@@ -67,12 +92,17 @@ def run_variant(name, gscene, engine, prepared, config, diagonal):
     for g, group in enumerate(groups):
         if not group:
             continue
-        adaptive = name in ("refit", "refit-keep-type") or (name == "refit-pull-only" and g == 1)
+        adaptive = name != "open-loop" and (name != "refit-pull-only" or g == 1)
         done = execute_prepared(gscene, engine, group, "full" if adaptive else "no-adaptation", config, diagonal)
         for b, (setup, record) in enumerate(group):
-            rows.append({"task": record["task"], "success": bool(outcome(float(done.final_values[b]), setup).success),
+            origin_cm = [100 * origin_error(j.axis[b], j.origin[b], record["true_axis"], record["true_origin"])
+                         for j in done.joints]
+            rows.append({"task": record["task"], "push": bool(record["push"]),
+                         "success": bool(outcome(float(done.final_values[b]), setup).success),
                          "axis_err_per_refit": [round(axis_error_deg(j.axis[b], record["true_axis"]), 2)
                                                 for j in done.joints],
+                         "origin_cm_per_refit": [round(e, 2) for e in origin_cm],
+                         "origin_pct_per_refit": [round(e * 2.0 / diagonal, 2) for e in origin_cm],
                          "type_per_refit": [int(j.joint_type[b]) for j in done.joints],
                          "final_minus_goal": float(done.final_values[b] - setup.goal)})
     return rows
@@ -85,7 +115,6 @@ def main() -> None:
     from gamma_jax.infer.predict import load_predictor
     from gamma_jax.objects.mjcf import convert
     from gamma_jax.objects.procedural import generate
-    from gamma_jax.provenance import device_description, git_commit
     from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
     from gamma_jax.sim.rollout import make_rollout
 
@@ -95,11 +124,13 @@ def main() -> None:
     parser.add_argument("--objects", type=int, nargs="+", default=[0], help="indices into the split")
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--variants", nargs="+", default=["open-loop", "refit-paper", "refit-map", "refit-accept",
+                                                          "refit-map-accept"], choices=list(VARIANTS))
     parser.add_argument("--tasks", default="push-door,pull-door,push-drawer,pull-drawer")
     parser.add_argument("--back-push-fraction", type=float, default=None,
                         help="override ProposalConfig.back_push_fraction of the benchmark's proposals")
     parser.add_argument("--out", required=True)
+    parser.add_argument("--cache", default=None, help="folder for each object's prepared trials (reused if there)")
     args = parser.parse_args()
 
     predictor = load_predictor(None)
@@ -119,37 +150,62 @@ def main() -> None:
             gscene = build_gripper_scene(convert(generate(spec.category, spec.seed), Path(work) / spec.name).xml_path,
                                          GripperConfig.cpu())
             diagonal = 2 * gscene.scene.radius
-            prepared = prepare_object(gscene, predictor, scorer, render, tasks, config, args.seed + index, diagonal)
+            cached = None if not args.cache else (
+                Path(args.cache) / f"{spec.name}_{args.tasks}_{args.trials}_{args.seed}_{args.back_push_fraction}.pkl")
+            if cached is not None and cached.exists():
+                prepared = pickle.loads(cached.read_bytes())
+            else:
+                prepared = prepare_object(gscene, predictor, scorer, render, tasks, config, args.seed + index, diagonal)
+                if cached is not None:
+                    cached.parent.mkdir(parents=True, exist_ok=True)
+                    cached.write_bytes(pickle.dumps(prepared))
             with make_rollout(gscene, "native") as engine:
                 for variant in args.variants:
                     rows = run_variant(variant, gscene, engine, prepared, config, diagonal)
                     results[variant] += [{**r, "object": spec.name} for r in rows]
                     print(variant, spec.name, f"{np.mean([r['success'] for r in rows]):.2f}", flush=True)
-    out = Path(args.out)
+            record = write_records(Path(args.out), args, config, results, tasks, started)
+    print("\n".join(table(record, tasks)))
+
+
+def write_records(out, args, config, results, tasks, started) -> dict:
+    """The JSON record and the markdown table of what ran so far."""
+    from gamma_jax import configs
+    from gamma_jax.provenance import device_description, git_commit
+
     out.mkdir(parents=True, exist_ok=True)
     record = {"command": "python experiments/ablate_refit.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in vars(args).items()),
         "commit": git_commit(), "device": device_description(), "date": datetime.date.today().isoformat(),
-        "seconds": time.perf_counter() - started, "config": configs.to_dict(config), "results": results}
+        "seconds": time.perf_counter() - started, "config": configs.to_dict(config),
+        "variants": {v: {"refit": VARIANTS[v][0], "execute": VARIANTS[v][1]} for v in args.variants},
+        "results": results}
     (out / "ablate_refit.json").write_text(json.dumps(record, indent=1) + "\n")
+    (out / "ablate_refit.md").write_text("\n".join(table(record, tasks)) + "\n")
+    return record
+
+
+def table(record, tasks) -> list[str]:
     lines = [f"# Refit ablation on the same prepared trials ({record['device']}, {record['date']})", "",
              f"Command: `{record['command']}`; commit `{record['commit']}`.", "",
-             "| variant | task | success % | median axis err before -> after (deg) | max after | type changed | trials |",
-             "|---|---|---|---|---|---|---|"]
-    for variant, rows in results.items():
-        for task in [t.name for t in tasks]:
-            mine = [r for r in rows if r["task"] == task]
+             "Axis error (deg) and origin error (cm: the axis lines' distance, doors) before the first segment -> "
+             "after the last refit; 'worst' is the largest rise over the first estimate at any refit.", "",
+             "| variant | task | success % | axis mean before -> after | axis median after | axis worst rise | "
+             "origin mean before -> after (cm) | type changed | trials |", "|---|---|---|---|---|---|---|---|---|"]
+    for variant, rows in record["results"].items():
+        for task in [t.name for t in tasks] + ["all"]:
+            mine = [r for r in rows if task in ("all", r["task"])]
             if not mine:
                 continue
-            before = np.median([r["axis_err_per_refit"][0] for r in mine])
-            after = np.median([r["axis_err_per_refit"][-1] for r in mine])
+            axis = np.array([[r["axis_err_per_refit"][0], r["axis_err_per_refit"][-1], max(r["axis_err_per_refit"])]
+                             for r in mine])
+            doors = [r["origin_cm_per_refit"] for r in mine if "door" in r["task"]]
+            origin = f"{np.mean([o[0] for o in doors]):.2f} -> {np.mean([o[-1] for o in doors]):.2f}" if doors else "-"
             changed = sum(len(set(r["type_per_refit"])) > 1 for r in mine)
-            lines.append(f"| {variant} | {task} | {100 * np.mean([r['success'] for r in mine]):.0f} | {before:.2f} -> "
-                         f"{after:.2f} | {max(r['axis_err_per_refit'][-1] for r in mine):.1f} | {changed} | "
-                         f"{len(mine)} |")
-    (out / "ablate_refit.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
-
+            lines.append(f"| {variant} | {task} | {100 * np.mean([r['success'] for r in mine]):.0f} | "
+                         f"{axis[:, 0].mean():.2f} -> {axis[:, 1].mean():.2f} | {np.median(axis[:, 1]):.2f} | "
+                         f"{np.max(axis[:, 2] - axis[:, 0]):.1f} | {origin} | {changed} | {len(mine)} |")
+    return lines
 
 if __name__ == "__main__":
     main()

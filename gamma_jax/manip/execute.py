@@ -6,7 +6,8 @@ One call runs a batch of trials of one object (one compiled model) on either rol
 2. up to `segments` times: plan from where the grasp point is now to the goal under the current psi
    (`planner.replan`) in L = H x (segments left) equal steps, execute the first H (`primitives.path_controls`, at
    `speed`; so the last segment ends at the goal), record where the grasp point
-   really went, and, when adaptive, refit psi to every point recorded since the start (`refit.refit_batch`); a
+   really went, and, when adaptive, refit psi to every point recorded since the start (`refit.refit_batch`, from
+   the latest psi, its MAP prior the first estimate; pushes from segment `push_refit_after` on); a
    trial whose progress under psi has reached its goal holds still;
 3. `no-adaptation` runs the first estimate's whole plan open loop over the same segments (no refit, no replan).
 The "grasp point" of a push is the contact point: the TCP is held `tip_offset - push_depth` behind it along the
@@ -41,10 +42,11 @@ class ExecuteConfig:
     push_depth: float = 0.01  # fingertips aim this far past the contact point (keeps the push in contact)
     done_tolerance: float = 0.02  # of |goal|: progress under psi this close to the goal ends the trial
     refit: RefitConfig = RefitConfig(num_plan_points=96)
+    push_refit_after: int = 1  # pushes refit from this many segments on (a sliding contact's first track is short)
 
     def __post_init__(self):
-        if self.horizon < 1 or self.segments < 1 or self.speed <= 0:
-            raise ValueError("ExecuteConfig.horizon and segments must be >= 1 and speed > 0")
+        if self.horizon < 1 or self.segments < 1 or self.speed <= 0 or self.push_refit_after < 1:
+            raise ValueError("ExecuteConfig.horizon and segments must be >= 1, speed > 0 and push_refit_after >= 1")
         if self.refit.num_plan_points < self.segments * self.horizon:
             raise ValueError(f"ExecuteConfig.refit.num_plan_points must be >= segments x horizon "
                              f"({self.segments * self.horizon}) for the one-to-one assignment")
@@ -65,6 +67,7 @@ class Execution:
     final_values: np.ndarray  # (B,) the target part's joint value at the end
     part_values: np.ndarray  # (B, T) the target part's joint value after every control step
     actual_points: np.ndarray  # (B, S*H, 3) the grasp point recorded at the end of every executed waypoint
+    start_points: np.ndarray  # (B, 3) the grasp point once in contact, where the refits' paths start
     planned_points: list  # S arrays (B, L_s, 3): each segment's plan
     joints: list  # S + 1 JointEstimate batches: the estimate before each segment and after the last refit
     opening_after_contact: np.ndarray  # (B,)
@@ -138,7 +141,7 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
                     pad(rotations), pad(widths), pad(push), pad(goals), config, adaptive=adaptive, timing=timing)
     cut = lambda x: np.asarray(x)[:batch]  # noqa: E731
     return dataclasses.replace(done, final_values=cut(done.final_values), part_values=cut(done.part_values),
-                               actual_points=cut(done.actual_points),
+                               actual_points=cut(done.actual_points), start_points=cut(done.start_points),
                                planned_points=[cut(p) for p in done.planned_points],
                                joints=[jax.tree.map(cut, j) for j in done.joints],
                                opening_after_contact=cut(done.opening_after_contact))
@@ -225,13 +228,15 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
             valid = np.concatenate([np.ones(buffer.shape[:2], bool), np.zeros((batch, pad), bool)], axis=1)
             buffer = np.concatenate([buffer, np.repeat(buffer[:, -1:], pad, axis=1)], axis=1)
             result = refit_batch(psi, jnp.asarray(trial_start, jnp.float32), jnp.asarray(buffer, jnp.float32),
-                                 jnp.asarray(valid), config=config.refit)
-            psi = result.joint
+                                 jnp.asarray(valid), config=config.refit, priors=joints)  # prior: the first psi
+            refit_now = ~push | (segment + 1 >= config.push_refit_after)
+            psi = jax.tree.map(lambda new, old: jnp.where(
+                jnp.reshape(refit_now, (-1,) + (1,) * (jnp.ndim(new) - 1)), new, old), result.joint, psi)
             progress = np.asarray(jax.vmap(planner.joint_progress)(psi, trial_start, current))
             done |= np.abs(goals - progress) <= config.done_tolerance * np.abs(goals)
         history.append(psi)
     part_values = np.concatenate(values, axis=1)
     return Execution(final_values=part_values[:, -1], part_values=part_values,
-                     actual_points=np.concatenate(actual, axis=1), planned_points=planned,
+                     actual_points=np.concatenate(actual, axis=1), start_points=trial_start, planned_points=planned,
                      joints=history, opening_after_contact=opening_after_contact, control_steps=control_steps,
                      physics_steps=control_steps * gscene.config.control_substeps)

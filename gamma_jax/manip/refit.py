@@ -38,6 +38,16 @@ Choices (what the paper leaves open)
   the asymmetric thresholds. Short motions keep the prior type; the trial-long buffer decides later.
 - Degenerate input: no valid point, a STATIC given type, or no valid point farther than `min_motion` from the
   start returns psi unchanged (`moved = False`); no NaN anywhere (safe norms, finite assignment costs).
+
+Robustness (issue 13: the refit must not worsen a good estimate; all off = the paper's loss, bit for bit)
+- MAP prior (`prior_penalty`): the loss gets bounded costs for leaving the prior psi_0 (the network's estimate,
+  `prior`): `w d^2 / (d^2 + s^2)` of the axis angle's sine and of the origin line's offset, a constant for a type
+  change. Bounded, so the prior is worth at most w of mean residual: data that explain the points better by more
+  than that (a long clean arc) override it at any distance, while the small gains of tilting toward noise, a
+  short arc's or a sliding contact's (~0.1 mm for degrees), do not. A quadratic prior cannot do both: 1 - |u.u0|
+  strong enough to hold a 10 deg arc held a 70 deg one 1.4-9 deg off a 20 deg-wrong start.
+- Acceptance (`holdout_fraction`): the same refit run on all but the latest points must predict those better
+  (`path_residual`, by `accept_ratio` and `accept_abs`) than the psi given, else psi is kept (`accepted = False`).
 """
 
 from __future__ import annotations
@@ -55,7 +65,8 @@ from gamma_jax.manip.planner import joint_progress
 from gamma_jax.manip.types import JointEstimate, RefitResult
 from gamma_jax.types import JointType
 
-__all__ = ["RefitConfig", "refit", "refit_jit", "refit_batch", "refit_loss", "refit_plan_points", "matched_loss"]
+__all__ = ["RefitConfig", "refit", "refit_jit", "refit_batch", "refit_loss", "refit_plan_points", "matched_loss",
+           "prior_penalty", "path_residual", "holdout_masks"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +88,14 @@ class RefitConfig:
     switch_abs: float = 1e-4  # ... and lower by at least this (length units)
     max_radius_factor: float = 20.0  # revolute alternative refused when its circle is this x wider than the chord
     batch_chunk: int = 0  # refit_batch: 0 vmaps the whole batch; k > 0 vmaps k trials at a time (lax.map)
+    prior_axis_weight: float = 0.0  # MAP prior (length units): what leaving the prior's axis costs (0: the paper's)
+    prior_axis_scale: float = 0.05  # ... (rad) the axis cost's width: w d^2 / (d^2 + scale^2), d the angle
+    prior_origin_weight: float = 0.0  # ... (length units) what leaving the prior's origin line costs (revolute)
+    prior_origin_scale: float = 0.05  # ... (length units) its width, d the line's distance at the start's foot
+    prior_type_cost: float = 0.0  # ... (length units) what a type other than the prior's costs
+    holdout_fraction: float = 0.0  # acceptance: > 0 holds out this fraction of the latest points (0: off)
+    accept_ratio: float = 0.9  # ... accepted when the held-out residual of the early fit < this x the given psi's
+    accept_abs: float = 5e-4  # ... and lower by at least this (length units)
 
     def __post_init__(self):
         checks = {"steps": self.steps >= 1, "learning_rate": self.learning_rate > 0,
@@ -85,11 +104,20 @@ class RefitConfig:
                   "span_margin": self.span_margin >= 0, "min_motion": self.min_motion >= 0,
                   "switch_to_prismatic": 0 < self.switch_to_prismatic <= 1,
                   "switch_to_revolute": 0 < self.switch_to_revolute <= 1, "switch_abs": self.switch_abs >= 0,
-                  "max_radius_factor": self.max_radius_factor > 0, "batch_chunk": self.batch_chunk >= 0}
+                  "max_radius_factor": self.max_radius_factor > 0, "batch_chunk": self.batch_chunk >= 0,
+                  "prior_axis_weight": self.prior_axis_weight >= 0, "prior_axis_scale": self.prior_axis_scale > 0,
+                  "prior_origin_weight": self.prior_origin_weight >= 0,
+                  "prior_origin_scale": self.prior_origin_scale > 0, "prior_type_cost": self.prior_type_cost >= 0,
+                  "holdout_fraction": 0 <= self.holdout_fraction < 1, "accept_ratio": 0 < self.accept_ratio <= 1,
+                  "accept_abs": self.accept_abs >= 0}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"RefitConfig.{name} = {getattr(self, name)!r} is invalid"
                                  + (" (steps must be a multiple of assign_every)" if name == "assign_every" else ""))
+
+    @property
+    def has_prior(self) -> bool:
+        return self.prior_axis_weight > 0 or self.prior_origin_weight > 0 or self.prior_type_cost > 0
 
     @classmethod
     def cpu(cls) -> "RefitConfig":
@@ -165,8 +193,43 @@ def _retract(params: dict) -> dict:
     return {**params, "axis": axis, "origin": origin}
 
 
-def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.Array, config: RefitConfig):
-    """Adam over (axis, origin, start) from `joint`: (fitted joint, fitted start, final loss, loss per step)."""
+def prior_penalty(joint: JointEstimate, start: jax.Array, prior: JointEstimate, config: RefitConfig) -> jax.Array:
+    """The MAP prior's term (length units) of psi (whose path starts at `start`) against the prior psi_0: bounded
+    (Geman-McClure) costs `w d^2 / (d^2 + s^2)` of the axis angle (d = sin of it, sign-blind) and, revolute, of
+    the distance of psi's axis line at the start's foot from psi_0's line; `prior_type_cost` when the types differ.
+    Bounded: a departure costs at most w, so data that lower the mean residual by more than w override the prior
+    at any distance, while small drifts (d < s) pay nearly quadratically."""
+    u, u0 = safe_normalize(joint.axis), safe_normalize(prior.axis)
+    sine_sq = jnp.maximum(1.0 - jnp.sum(u * u0) ** 2, 0.0)
+    axis_term = config.prior_axis_weight * sine_sq / (sine_sq + config.prior_axis_scale ** 2)
+    foot = joint.origin + jnp.sum((start - joint.origin) * u) * u
+    rel = foot - prior.origin
+    off_line = rel - jnp.sum(rel * u0) * u0
+    distance_sq = jnp.sum(off_line * off_line)
+    origin_term = config.prior_origin_weight * distance_sq / (distance_sq + config.prior_origin_scale ** 2)
+    origin_term = jnp.where(joint.joint_type == JointType.REVOLUTE, origin_term, 0.0)
+    return jnp.where(joint.joint_type == prior.joint_type, axis_term + origin_term, config.prior_type_cost)
+
+
+def path_residual(joint: JointEstimate, start: jax.Array, points: jax.Array, mask: jax.Array) -> jax.Array:
+    """Mean over `mask` of each point's distance to the whole path of `start` under psi (its circle or line;
+    closed form, no assignment): how well psi explains points it may not have been fitted to."""
+    u = safe_normalize(joint.axis)
+    centre = joint.origin + jnp.sum((start - joint.origin) * u) * u
+    rel = points - centre
+    height = jnp.sum(rel * u, axis=-1)
+    ring = safe_norm(rel - height[:, None] * u) - safe_norm(start - centre)
+    circle = jnp.sqrt(height * height + ring * ring)
+    offset = points - start
+    line = safe_norm(offset - jnp.sum(offset * u, axis=-1, keepdims=True) * u)
+    distance = jnp.where(joint.joint_type == JointType.REVOLUTE, circle, line)
+    return jnp.sum(jnp.where(mask, distance, 0.0)) / jnp.maximum(jnp.sum(mask), 1)
+
+
+def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.Array, config: RefitConfig,
+         prior: JointEstimate):
+    """Adam over (axis, origin, start) from `joint` on the paper's loss (+ the MAP prior's term toward `prior`
+    when `config.has_prior`): (fitted joint, fitted start, final paper loss, loss per step)."""
     schedule = optax.cosine_decay_schedule(config.learning_rate, config.steps, alpha=config.final_lr_fraction)
     optimizer = optax.adam(schedule, b2=config.adam_b2)
     params = _retract({"axis": joint.axis, "origin": joint.origin, "start": start})
@@ -175,7 +238,10 @@ def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.A
         return JointEstimate(joint_type=joint.joint_type, axis=p["axis"], origin=p["origin"])
 
     def loss_at(p, matched_displacements):
-        return _pair_loss(actual, _planned_points(joint_of(p), p["start"], matched_displacements), valid)
+        loss = _pair_loss(actual, _planned_points(joint_of(p), p["start"], matched_displacements), valid)
+        if config.has_prior:  # static: weight 0 is the paper's loss exactly
+            loss = loss + prior_penalty(joint_of(p), p["start"], prior, config)
+        return loss
 
     def step(carry, _, cell_centres, half_cell):
         p, state = carry
@@ -234,10 +300,24 @@ def _other_type_start(prior: JointEstimate, start: jax.Array, actual: jax.Array,
     return JointEstimate(joint_type=other_type.astype(jnp.int32), axis=axis, origin=origin), usable
 
 
+def _select(flag, a, b):
+    return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
+
+
+def holdout_masks(valid: jax.Array, fraction: float) -> tuple[jax.Array, jax.Array]:
+    """(early, held): of the n valid points (in buffer order), the latest ceil(fraction n) held out."""
+    rank = jnp.cumsum(valid) - 1
+    count = jnp.sum(valid)
+    held = valid & (rank >= count - jnp.ceil(fraction * count).astype(rank.dtype))
+    return valid & ~held, held
+
+
 def refit(joint: JointEstimate, start_point: jax.Array, actual_points: jax.Array, valid: jax.Array | None = None,
-          config: RefitConfig = RefitConfig()) -> RefitResult:
+          config: RefitConfig = RefitConfig(), prior: JointEstimate | None = None) -> RefitResult:
     """Refit psi to the recorded grasp-point positions `actual_points` (H, 3) of a motion that began at
-    `start_point` (3,); `valid` (H,) marks the recorded entries of a padded buffer (default: all).
+    `start_point` (3,); `valid` (H,) marks the recorded entries of a padded buffer (default: all). The fits start
+    from `joint`; the MAP prior (when `config.has_prior`) pulls toward `prior` (default: `joint`), e.g. the
+    network's first estimate while `joint` is the latest refit.
 
     Jit it with `config` static (`refit_jit`), or use `refit_batch` for a batch. See the module docstring.
     """
@@ -250,39 +330,61 @@ def refit(joint: JointEstimate, start_point: jax.Array, actual_points: jax.Array
                          f"H = {actual_points.shape[-2]} actual points: need >= (1 + 2 span_margin) H = {needed:.0f}")
     start_point = jnp.asarray(start_point, jnp.float32)
     valid = _valid_mask(actual_points, valid)
-    given = JointEstimate(joint_type=jnp.asarray(joint.joint_type, jnp.int32),
-                          axis=jnp.asarray(joint.axis, jnp.float32), origin=jnp.asarray(joint.origin, jnp.float32))
-    prior = given.replace(axis=safe_normalize(given.axis))
-    moving_type = (prior.joint_type == JointType.REVOLUTE) | (prior.joint_type == JointType.PRISMATIC)
+
+    def as_estimate(j, unit=True):
+        axis = jnp.asarray(j.axis, jnp.float32)
+        return JointEstimate(joint_type=jnp.asarray(j.joint_type, jnp.int32), origin=jnp.asarray(j.origin, jnp.float32),
+                             axis=safe_normalize(axis) if unit else axis)
+
+    given, init = as_estimate(joint, unit=False), as_estimate(joint)
+    anchor = init if prior is None else as_estimate(prior)
+    moving_type = (init.joint_type == JointType.REVOLUTE) | (init.joint_type == JointType.PRISMATIC)
     farthest = jnp.max(jnp.where(valid, safe_norm(actual_points - start_point), 0.0))
     moved = moving_type & jnp.any(valid) & (farthest > config.min_motion)
 
-    initial_loss = refit_loss(prior, start_point, actual_points, valid, config)
-    fitted, fitted_start, loss, history = _fit(prior, start_point, actual_points, valid, config)
+    def objective(fit, fit_start, loss):
+        return loss + prior_penalty(fit, fit_start, anchor, config) if config.has_prior else loss
+
+    initial_loss = refit_loss(init, start_point, actual_points, valid, config)
+    fitted, fitted_start, loss, history = _fit(init, start_point, actual_points, valid, config, anchor)
     loss_other = jnp.asarray(jnp.inf, loss.dtype)
     switched = jnp.asarray(False)
     if config.redecide_type:
-        other_init, usable = _other_type_start(prior, start_point, actual_points, valid, config)
-        other, other_start, other_loss, _ = _fit(other_init, start_point, actual_points, valid, config)
+        other_init, usable = _other_type_start(init, start_point, actual_points, valid, config)
+        other, other_start, other_loss, _ = _fit(other_init, start_point, actual_points, valid, config, anchor)
         loss_other = jnp.where(usable, other_loss, jnp.inf)
         ratio = jnp.where(other.joint_type == JointType.PRISMATIC, config.switch_to_prismatic,
                           config.switch_to_revolute)
         switched = usable & (loss_other < ratio * loss) & (loss - loss_other >= config.switch_abs)
+        if config.has_prior:  # and better with the prior's terms too (a type change costs prior_type_cost)
+            switched = switched & (objective(other, other_start, other_loss) < objective(fitted, fitted_start, loss))
         # Prismatic motion ignores the origin: a switch to prismatic puts it on the grasp point's fitted line.
         other = other.replace(origin=jnp.where(other.joint_type == JointType.PRISMATIC, other_start, other.origin))
-        fitted = jax.tree.map(lambda a, b: jnp.where(switched, a, b), other, fitted)
+        fitted = _select(switched, other, fitted)
         fitted_start = jnp.where(switched, other_start, fitted_start)
     # The origin does not enter a prismatic fit: keep the given one when the type stays prismatic.
     keep_origin = (fitted.joint_type == JointType.PRISMATIC) & ~switched
-    fitted = fitted.replace(origin=jnp.where(keep_origin, prior.origin, fitted.origin))
+    fitted = fitted.replace(origin=jnp.where(keep_origin, init.origin, fitted.origin))
     kept_loss = jnp.where(switched, loss_other, loss)
 
-    chosen = jax.tree.map(lambda a, b: jnp.where(moved, a, b), fitted, given)  # not moved: psi as given
-    return RefitResult(joint=chosen, start=jnp.where(moved, fitted_start, start_point),
-                       loss=jnp.where(moved, kept_loss, initial_loss), initial_loss=initial_loss,
+    accepted = jnp.asarray(True)
+    if config.holdout_fraction > 0:  # the same fit on the earlier points must predict the latest ones better
+        early, held = holdout_masks(valid, config.holdout_fraction)
+        early_init = init
+        if config.redecide_type:
+            early_init = _select(switched, _other_type_start(init, start_point, actual_points, early, config)[0], init)
+        early_fit = _fit(early_init, start_point, actual_points, early, config, anchor)[0]
+        residual_fit = path_residual(early_fit, start_point, actual_points, held)
+        residual_given = path_residual(init, start_point, actual_points, held)
+        accepted = ((residual_fit < config.accept_ratio * residual_given)
+                    & (residual_given - residual_fit >= config.accept_abs))
+    take = moved & accepted
+    chosen = _select(take, fitted, given)  # not moved or not accepted: psi as given
+    return RefitResult(joint=chosen, start=jnp.where(take, fitted_start, start_point),
+                       loss=jnp.where(take, kept_loss, initial_loss), initial_loss=initial_loss,
                        loss_prior_type=jnp.where(moved, loss, initial_loss),
-                       loss_other_type=jnp.where(moved, loss_other, jnp.inf), switched=moved & switched,
-                       moved=moved, loss_history=history)
+                       loss_other_type=jnp.where(moved, loss_other, jnp.inf), switched=take & switched,
+                       moved=moved, accepted=take, loss_history=history)
 
 
 refit_jit = jax.jit(refit, static_argnames=("config",))
@@ -290,16 +392,21 @@ refit_jit = jax.jit(refit, static_argnames=("config",))
 
 @functools.partial(jax.jit, static_argnames=("config",))
 def refit_batch(joints: JointEstimate, start_points: jax.Array, actual_points: jax.Array,
-                valid: jax.Array | None = None, config: RefitConfig = RefitConfig()) -> RefitResult:
-    """`refit` vmapped over a batch of trials (every field with a leading batch axis B), jitted.
+                valid: jax.Array | None = None, config: RefitConfig = RefitConfig(),
+                priors: JointEstimate | None = None) -> RefitResult:
+    """`refit` vmapped over a batch of trials (every field with a leading batch axis B), jitted; `priors` the
+    MAP prior's psi per trial (default: `joints`).
 
     `config.batch_chunk = k > 0` runs k trials at a time instead (`lax.map`): the Hungarian solver's while loop runs
     as long as its slowest trial, and a CPU gains nothing from wide vectors, so small chunks are faster there.
     """
     if valid is None:
         valid = jnp.ones(actual_points.shape[:-1], bool)
+    if priors is None:
+        priors = joints
     one = functools.partial(refit, config=config)
+    trials = (joints, start_points, actual_points, valid)
     if config.batch_chunk:
-        return jax.lax.map(lambda trial: one(*trial), (joints, start_points, actual_points, valid),
+        return jax.lax.map(lambda trial: one(*trial[:4], prior=trial[4]), trials + (priors,),
                            batch_size=config.batch_chunk)
-    return jax.vmap(one)(joints, start_points, actual_points, valid)
+    return jax.vmap(lambda j, s, a, v, p: one(j, s, a, v, prior=p))(*trials, priors)

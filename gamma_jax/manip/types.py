@@ -83,8 +83,9 @@ class RefitResult:
     `loss` is the paper's Hungarian-matched mean distance (units of the points) of the kept fit, `initial_loss` that
     of the psi given; `loss_prior_type` / `loss_other_type` the final losses fitted with the given type and with the
     other moving type (inf when not tried or not possible); `switched` whether the type changed; `moved` whether the
-    recorded points moved enough to refit at all (False: psi returned unchanged); `start` the fitted start of the
-    grasp point's path; `loss_history` the loss of the given type's fit at each optimiser step.
+    recorded points moved enough to refit at all (False: psi returned unchanged); `accepted` whether the refit was
+    kept (moved, and it passed the held-out check when that is on; False: psi returned unchanged); `start` the
+    fitted start of the grasp point's path; `loss_history` the loss of the given type's fit at each optimiser step.
     """
 
     joint: JointEstimate
@@ -95,6 +96,7 @@ class RefitResult:
     loss_other_type: jax.Array  # ()
     switched: jax.Array  # () bool
     moved: jax.Array  # () bool
+    accepted: jax.Array  # () bool
     loss_history: jax.Array  # (steps,)
 
 

@@ -21,6 +21,13 @@ H = 60  # a trial-long buffer: three 20-point segments
 NOISE_RMS = {JointType.REVOLUTE: 0.001, JointType.PRISMATIC: 0.002}
 RADIUS = 0.4  # grasp point to hinge
 CONFIG = RefitConfig()  # vmaps the whole batch (the cpu preset maps it 8 trials at a time)
+PAPER = RefitConfig(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
+# The wrong starts must be fixed with the shipped settings, the paper's loss alone, and the robust refit's options
+# (the MAP prior toward the wrong estimate itself, the held-out acceptance): a long clean arc overrides the prior.
+WRONG_START_CONFIGS = {"shipped": CONFIG, "paper": PAPER,
+                       "map": RefitConfig(prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005),
+                       "map-accept": RefitConfig(prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005,
+                                                 holdout_fraction=0.3)}
 
 
 def _unit(v):
@@ -61,20 +68,21 @@ CASES = [(JointType.REVOLUTE, JointType.REVOLUTE, 0), (JointType.REVOLUTE, Joint
          (JointType.REVOLUTE, JointType.PRISMATIC, 4)]  # the last: a door believed to be a drawer
 
 
-@pytest.fixture(scope="module")
-def batch():
+@pytest.fixture(scope="module", params=list(WRONG_START_CONFIGS))
+def batch(request):
     trials = [_trial(*case) for case in CASES]
     joints = stack([t[2] for t in trials])
     starts = jnp.asarray(np.array([t[3] for t in trials]), jnp.float32)
     actual = jnp.asarray(np.array([t[4] for t in trials]), jnp.float32)
-    result = refit_batch(joints, starts, actual, config=CONFIG)
-    return trials, joints, starts, actual, result
+    config = WRONG_START_CONFIGS[request.param]
+    result = refit_batch(joints, starts, actual, config=config)
+    return trials, joints, starts, actual, result, request.param
 
 
 def test_refit_recovers_known_joints_from_a_wrong_start(batch):
-    trials, _, _, _, result = batch
+    trials, _, _, _, result, _ = batch
     for (true_type, prior_type, _), (axis, origin, prior, start, _), one in zip(CASES, trials, unstack(result)):
-        assert bool(one.moved)
+        assert bool(one.moved) and bool(one.accepted)
         assert int(one.joint.joint_type) == int(true_type)
         assert bool(one.switched) == (true_type != prior_type)
         assert float(axis_angle_error_deg(prior.axis, axis)) == pytest.approx(20.0, abs=0.01)
@@ -95,7 +103,9 @@ def test_refit_recovers_known_joints_from_a_wrong_start(batch):
 
 
 def test_batch_equals_one_by_one(batch):
-    _, joints, starts, actual, result = batch
+    _, joints, starts, actual, result, name = batch
+    if name != "shipped":
+        pytest.skip("one configuration is enough")
     # Batched and single reductions round differently; 400 steps carry that to ~1e-4 (0.01 deg), far below the
     # refit's accuracy. A different trial's result is ~1e-2 away.
     for i in (0, 2):
