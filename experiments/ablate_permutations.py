@@ -45,12 +45,21 @@ def all_outputs_ensemble(predictor, permutations: int):
             out = predictor(points[:, order], up=up)
             inverse = np.argsort(order)
             runs.append({name: np.asarray(getattr(out, name))[:, inverse] for name in FIELDS} | {"out": out})
-        first = runs[0]["direction"]
-        for r in runs[1:]:
-            sign = np.sign(np.sum(r["direction"] * first, axis=-1, keepdims=True))
-            r["direction"] = np.where(sign == 0, 1.0, sign) * r["direction"]
         return runs[0]["out"].replace(**{name: np.mean([r[name] for r in runs], axis=0) for name in FIELDS})
     return run
+
+
+def rendered_views(data, limit: int, cache: str | None) -> dict:
+    """The first `limit` validation objects' views, from `cache` when it holds them (else rendered, then saved)."""
+    if cache and Path(cache).exists():
+        with np.load(cache, allow_pickle=False) as stored:
+            pool = {key: stored[key] for key in stored.files}
+        if len(np.unique(pool["object"])) == limit:
+            return pool
+    pool = render_pool(data, "validation", limit=limit)
+    if cache:
+        np.savez(cache, **pool)
+    return pool
 
 
 def main() -> None:
@@ -59,6 +68,7 @@ def main() -> None:
     parser.add_argument("--permutations", type=int, nargs="+", default=[1, 4, 8])
     parser.add_argument("--all-outputs", action="store_true", help="also average offsets and projections")
     parser.add_argument("--checkpoint", default=None, help="default: the shipped weights")
+    parser.add_argument("--renders", default=None, help="FILE.npz: the rendered views, reused when it exists")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
 
@@ -66,7 +76,7 @@ def main() -> None:
     data = get_config("gpu")
     render = dataclasses.replace(data.render, backend="native", num_points=base.net_config.num_points)
     data = dataclasses.replace(data, states=1, views=1, render=render)
-    samples = list(samples_from_arrays(render_pool(data, "validation", limit=args.limit)))
+    samples = list(samples_from_arrays(rendered_views(data, args.limit, args.renders)))
     variants = [(f"K={k}", dataclasses.replace(base, permutations=k)) for k in args.permutations]
     if args.all_outputs:
         variants += [(f"K={k}, all outputs", all_outputs_ensemble(base, k)) for k in args.permutations if k > 1]

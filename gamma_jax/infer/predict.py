@@ -80,10 +80,10 @@ def permutation_ensemble(net_config: NetConfig, variables, normalised, out: NetO
     """`out` with its segmentation logits and axis directions averaged over the network run on `permutations`
     orderings of each cloud (the first is `out`'s own; the others fixed pseudo-random, so results are
     deterministic). The network's sampling (FPS from the first point, ball queries) depends on the order, so each
-    ordering is a slightly different look at the same cloud. Directions are sign-aligned to the first run before
-    averaging. Offsets and projections stay the first run's: on 48 validation views (gamma_gpu, K=4) averaging them
-    too cost origin accuracy (3.34 -> 3.93), while logits + directions halved the axis error (1.29 -> 0.62 deg) and
-    kept AP75 and origin (experiments/results/test_time_permutations/)."""
+    ordering is a slightly different look at the same cloud. Directions are averaged as they come: their sign is
+    learnt (opening direction), so the mean is also a vote on it (aligning every run's sign to the first's did worse
+    on validation). Offsets and projections stay the first run's. Validation figures:
+    experiments/results/test_time_permutations/."""
     batch, n = normalised.shape[:2]
     others = permutations - 1
     orders = jnp.stack([jax.random.permutation(jax.random.fold_in(jax.random.key(0), k), n)
@@ -91,15 +91,12 @@ def permutation_ensemble(net_config: NetConfig, variables, normalised, out: NetO
     inverse = jnp.argsort(orders, axis=-1)
     extra = forward(net_config, variables, normalised[:, orders].reshape(batch * others, n, 3), train=False)
 
-    def back(values):  # (B (K-1), N, C) in each ordering -> (B, K-1, N, C) in the cloud's own order
+    def back_summed(values):  # (B (K-1), N, C) in each ordering -> (B, N, C) summed, in the cloud's own order
         values = values.reshape(batch, others, n, -1)
-        return jnp.take_along_axis(values, inverse[None, :, :, None], axis=2)
+        return jnp.take_along_axis(values, inverse[None, :, :, None], axis=2).sum(1)
 
-    directions = back(extra.direction)
-    signs = jnp.sign(jnp.sum(directions * out.direction[:, None], axis=-1, keepdims=True))
-    directions = jnp.where(signs == 0, 1.0, signs) * directions
-    return out.replace(seg_logits=(out.seg_logits + back(extra.seg_logits).sum(1)) / permutations,
-                       direction=(out.direction + directions.sum(1)) / permutations)
+    return out.replace(seg_logits=(out.seg_logits + back_summed(extra.seg_logits)) / permutations,
+                       direction=(out.direction + back_summed(extra.direction)) / permutations)
 
 
 def _run_network(net_config: NetConfig, permutations: int = 1):

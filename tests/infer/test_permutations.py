@@ -33,8 +33,7 @@ def test_ensemble_is_the_mean_over_orderings_in_the_clouds_order(tiny_predictors
         inverse = np.argsort(order)
         runs.append((np.asarray(run.seg_logits)[:, inverse], np.asarray(run.direction)[:, inverse]))
     seg = np.mean([r[0] for r in runs], axis=0)
-    signs = [np.sign(np.sum(r[1] * runs[0][1], axis=-1, keepdims=True)) for r in runs]
-    direction = np.mean([np.where(s == 0, 1.0, s) * r[1] for s, r in zip(signs, runs)], axis=0)
+    direction = np.mean([r[1] for r in runs], axis=0)
     np.testing.assert_allclose(out.seg_logits, seg, atol=2e-5)
     np.testing.assert_allclose(out.direction, direction, atol=2e-5)
     np.testing.assert_array_equal(out.offset, first.offset)  # lengths stay the first ordering's
