@@ -81,9 +81,11 @@ def permutation_ensemble(net_config: NetConfig, variables, normalised, out: NetO
     orderings of each cloud (the first is `out`'s own; the others fixed pseudo-random, so results are
     deterministic). The network's sampling (FPS from the first point, ball queries) depends on the order, so each
     ordering is a slightly different look at the same cloud. Directions are averaged as they come: their sign is
-    learnt (opening direction), so the mean is also a vote on it (aligning every run's sign to the first's did worse
-    on validation). Offsets and projections stay the first run's. Validation figures:
-    experiments/results/test_time_permutations/."""
+    learnt (opening direction), so the mean is also a vote on it. Offsets and projections stay the first run's.
+    On 48 validation views (experiments/results/test_time_permutations/, gamma_gpu): K = 1 / 4 / 8 gave AP75 70.8 /
+    70.8 / 71.3, origin 3.34 / 3.01 / 2.92, axis 1.29 / 1.71 / 1.51 deg (the axis mean moves with one or two
+    outlier parts, so it is noise here); averaging offsets and projections too raised AP75 (72.1 at K = 4) but
+    cost origin accuracy (3.75). Small gains for K network runs: opt-in (`Predictor.permutations`, default 1)."""
     batch, n = normalised.shape[:2]
     others = permutations - 1
     orders = jnp.stack([jax.random.permutation(jax.random.fold_in(jax.random.key(0), k), n)
