@@ -6,9 +6,10 @@ Run it on the validation split: settings are chosen on training objects, never o
 (its benchmark seed: `--seed` + its index in the split, as `eval manipulation` draws it) every trial
 of the four tasks is prepared once (render -> estimate -> proposals -> scorer, `eval.manipulation`), then executed
 under each variant below with the same engine; per trial: success (the protocol), the axis error (deg) before the
-first segment and after every refit, the origin error (cm and % of the half-diagonal, as `eval manipulation`)
-likewise, and the joint type after each refit. Variants (the refit settings named explicitly, so a name means the
-same settings whatever the shipped defaults are; `refit` alone is the shipped ExecuteConfig):
+first segment and after every refit, the origin error likewise (the axis lines' distance in cm and % of the
+half-diagonal, as `eval manipulation`, and the distance at the grasp point's height, `offset_at`), and psi itself.
+Variants (the refit settings named explicitly, so a name means the same settings whatever the shipped defaults are;
+`refit` alone is the shipped ExecuteConfig):
 - `open-loop`: no refit (the `no-adaptation` variant);
 - `refit`: the shipped ExecuteConfig;
 - `refit-paper`: the paper's loss only (no MAP prior, no held-out acceptance: the refit before issue 13's fix);
@@ -20,7 +21,8 @@ same settings whatever the shipped defaults are; `refit` alone is the shipped Ex
 - `refit-accept`: the paper's loss, a refit kept only when its fit on the earlier 70 % of the points predicts the
   latest 30 % better than the estimate it would replace (`holdout_fraction=0.3`);
 - `refit-map-accept`: both;
-- `refit-map-push3`: `refit-map`, pushes refit only from the third segment on (`push_refit_after=3`).
+- `refit-map-push3`: `refit-map`, pushes refit only from the third segment on (`push_refit_after=3`);
+- `refit-map-origin`: `refit-map` + the origin term (1 mm / 5 cm).
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (pickle) for a rerun with other variants.
 """
@@ -50,7 +52,8 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-keep-type": (dict(redecide_type=False), {}), "refit-pull-only": ({}, {}),
             "refit-map": (MAP, {}), "refit-accept": (ACCEPT, {}),
             "refit-map-accept": (dict(MAP, holdout_fraction=0.3), {}),
-            "refit-map-push3": (MAP, dict(push_refit_after=3))}
+            "refit-map-push3": (MAP, dict(push_refit_after=3)),
+            "refit-map-origin": (dict(MAP, prior_origin_weight=0.001, prior_origin_scale=0.05), {})}
 
 
 def variant_config(name, config):
@@ -81,13 +84,25 @@ def prepare_object(gscene, predictor, scorer, render, tasks, config, seed, diago
     return prepared
 
 
+def offset_at(axis, origin, point, true_axis, true_origin) -> float:
+    """How far psi's axis line passes from the true one at `point`'s foot on it (the centre of the grasp point's
+    planned circle): the line distance of two skew lines is their closest approach anywhere, which a tilted axis
+    can make small far from the grasp point."""
+    u = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+    foot = np.asarray(origin, np.float64) + np.dot(point - origin, u) * u
+    rel = foot - np.asarray(true_origin, np.float64)
+    true_u = np.asarray(true_axis, np.float64) / np.linalg.norm(true_axis)
+    return float(np.linalg.norm(rel - np.dot(rel, true_u) * true_u))
+
+
 def run_variant(name, gscene, engine, prepared, config, diagonal):
     """Rows of one variant: executes copies of the prepared records (pushes and pulls as separate batches for
     `refit-pull-only`)."""
     config = variant_config(name, config)
     groups = [[(s, dict(r)) for s, r in prepared]]
     if name == "refit-pull-only":
-        groups = [[(s, dict(r)) for s, r in prepared if r["push"]], [(s, dict(r)) for s, r in prepared if not r["push"]]]
+        groups = [[(s, dict(r)) for s, r in prepared if r["push"]],
+                  [(s, dict(r)) for s, r in prepared if not r["push"]]]
     rows = []
     for g, group in enumerate(groups):
         if not group:
@@ -97,12 +112,19 @@ def run_variant(name, gscene, engine, prepared, config, diagonal):
         for b, (setup, record) in enumerate(group):
             origin_cm = [100 * origin_error(j.axis[b], j.origin[b], record["true_axis"], record["true_origin"])
                          for j in done.joints]
+            start = np.asarray(done.start_points[b], np.float64)
+            at_grasp_cm = [100 * offset_at(j.axis[b], j.origin[b], start, record["true_axis"], record["true_origin"])
+                           for j in done.joints]
             rows.append({"task": record["task"], "push": bool(record["push"]),
                          "success": bool(outcome(float(done.final_values[b]), setup).success),
                          "axis_err_per_refit": [round(axis_error_deg(j.axis[b], record["true_axis"]), 2)
                                                 for j in done.joints],
                          "origin_cm_per_refit": [round(e, 2) for e in origin_cm],
                          "origin_pct_per_refit": [round(e * 2.0 / diagonal, 2) for e in origin_cm],
+                         "origin_at_grasp_cm_per_refit": [round(e, 2) for e in at_grasp_cm],
+                         "joints": [{"type": int(j.joint_type[b]), "axis": np.round(np.asarray(j.axis[b]), 5).tolist(),
+                                     "origin": np.round(np.asarray(j.origin[b]), 5).tolist()} for j in done.joints],
+                         "start": np.round(start, 5).tolist(),
                          "type_per_refit": [int(j.joint_type[b]) for j in done.joints],
                          "final_minus_goal": float(done.final_values[b] - setup.goal)})
     return rows
@@ -115,6 +137,7 @@ def main() -> None:
     from gamma_jax.infer.predict import load_predictor
     from gamma_jax.objects.mjcf import convert
     from gamma_jax.objects.procedural import generate
+    from gamma_jax.provenance import git_commit
     from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
     from gamma_jax.sim.rollout import make_rollout
 
@@ -144,6 +167,7 @@ def main() -> None:
     specs = split_objects(configs.get("data", "gpu"), args.split)
     results = {v: [] for v in args.variants}
     started = time.perf_counter()
+    args.commit = git_commit()  # the code that runs: read once, before a concurrent commit can move HEAD
     with tempfile.TemporaryDirectory() as work:
         for index in args.objects:
             spec = specs[index]
@@ -171,12 +195,13 @@ def main() -> None:
 def write_records(out, args, config, results, tasks, started) -> dict:
     """The JSON record and the markdown table of what ran so far."""
     from gamma_jax import configs
-    from gamma_jax.provenance import device_description, git_commit
+    from gamma_jax.provenance import device_description
 
     out.mkdir(parents=True, exist_ok=True)
+    options = {k: v for k, v in vars(args).items() if k != "commit"}
     record = {"command": "python experiments/ablate_refit.py " + " ".join(
-        f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in vars(args).items()),
-        "commit": git_commit(), "device": device_description(), "date": datetime.date.today().isoformat(),
+        f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in options.items()),
+        "commit": args.commit, "device": device_description(), "date": datetime.date.today().isoformat(),
         "seconds": time.perf_counter() - started, "config": configs.to_dict(config),
         "variants": {v: {"refit": VARIANTS[v][0], "execute": VARIANTS[v][1]} for v in args.variants},
         "results": results}
@@ -188,10 +213,12 @@ def write_records(out, args, config, results, tasks, started) -> dict:
 def table(record, tasks) -> list[str]:
     lines = [f"# Refit ablation on the same prepared trials ({record['device']}, {record['date']})", "",
              f"Command: `{record['command']}`; commit `{record['commit']}`.", "",
-             "Axis error (deg) and origin error (cm: the axis lines' distance, doors) before the first segment -> "
-             "after the last refit; 'worst' is the largest rise over the first estimate at any refit.", "",
+             "Axis error (deg) and door origin error (cm: the estimated hinge line's distance from the true one at "
+             "the grasp point's height) before the first segment -> after the last refit; 'worst rise' is the "
+             "largest rise over the first estimate at any refit.", "",
              "| variant | task | success % | axis mean before -> after | axis median after | axis worst rise | "
-             "origin mean before -> after (cm) | type changed | trials |", "|---|---|---|---|---|---|---|---|---|"]
+             "origin mean before -> after | origin median after | origin worst rise | type changed | trials |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for variant, rows in record["results"].items():
         for task in [t.name for t in tasks] + ["all"]:
             mine = [r for r in rows if task in ("all", r["task"])]
@@ -199,8 +226,9 @@ def table(record, tasks) -> list[str]:
                 continue
             axis = np.array([[r["axis_err_per_refit"][0], r["axis_err_per_refit"][-1], max(r["axis_err_per_refit"])]
                              for r in mine])
-            doors = [r["origin_cm_per_refit"] for r in mine if "door" in r["task"]]
-            origin = f"{np.mean([o[0] for o in doors]):.2f} -> {np.mean([o[-1] for o in doors]):.2f}" if doors else "-"
+            doors = np.array([r["origin_at_grasp_cm_per_refit"] for r in mine if "door" in r["task"]]).reshape(-1, 6)
+            origin = (f"{doors[:, 0].mean():.2f} -> {doors[:, -1].mean():.2f} | {np.median(doors[:, -1]):.2f} | "
+                      f"{np.max(doors.max(1) - doors[:, 0]):.1f}") if len(doors) else "- | - | -"
             changed = sum(len(set(r["type_per_refit"])) > 1 for r in mine)
             lines.append(f"| {variant} | {task} | {100 * np.mean([r['success'] for r in mine]):.0f} | "
                          f"{axis[:, 0].mean():.2f} -> {axis[:, 1].mean():.2f} | {np.median(axis[:, 1]):.2f} | "
