@@ -128,6 +128,30 @@ def r_compare(L, f=f"{RESULTS}/compare_checkpoints/compare.json"):
             f"{pair('origin_err_norm', '{:.2f}')} (why stage 3 ships)")
 
 
+def r_stage4(L, folder=f"{RESULTS}/stage4_variety/compare"):
+    files = [f"{folder}/variety_0/compare.json", f"{folder}/variety_1/compare.json", f"{folder}/real_partnet_stage4.json",
+             f"{RESULTS}/modeling/real_partnet.json"]
+    v0, v1, real4, real3 = (L(f) for f in files)
+
+    def pair(rows, k, fmt="{:.1f}"):
+        return f"{fmt.format(rows[0][k])} -> {fmt.format(rows[1][k])}"
+    real = {k: f"{real3['average'][k]:.1f} -> {real4['average'][k]:.1f}" for k in ("ap75", "type_acc", "axis_err_deg")}
+    return ("stage 4 (generator variety 1, 640 objects; not shipped: see its README)", files,
+            f"validation, variety 0 ({v0['clouds']} views): AP75 {pair(v0['rows'], 'ap75')}, axis "
+            f"{pair(v0['rows'], 'axis_err_deg', '{:.2f}')} deg, origin {pair(v0['rows'], 'origin_err_norm', '{:.2f}')}; "
+            f"variety 1 ({v1['clouds']} views): AP75 {pair(v1['rows'], 'ap75')}, type {pair(v1['rows'], 'type_acc')} %, "
+            f"axis {pair(v1['rows'], 'axis_err_deg', '{:.2f}')} deg; the real objects: AP75 {real['ap75']}, type "
+            f"{real['type_acc']} %, axis {real['axis_err_deg']} deg")
+
+
+def r_permutations(L, f=f"{RESULTS}/test_time_permutations/permutations.json"):
+    rec = L(f)
+    cells = "; ".join(f"{r['variant']}: AP75 {r['ap75']:.1f}, origin {r['origin_err_norm']:.2f}, axis "
+                      f"{r['axis_err_deg']:.2f} deg" for r in rec["rows"])
+    return ("test-time permutation ensemble (opt-in `--permutations K`)", [f],
+            f"{rec['clouds']} validation views: {cells}")
+
+
 def r_scorer(L, f="gamma_jax/assets/checkpoints/affordance_gpu/record.json"):
     rec = L(f)
     return ("grasp scorer `affordance_gpu`", [f], f"trained on {rec['train_trials']} simulated grasp trials: last "
@@ -238,7 +262,7 @@ def r_frames(L):
 
 
 SUMMARY = [r_render_cpu, r_render_gpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
-           r_compare, r_scorer, r_grasp, r_manip, r_proposals, r_rollout, r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose,
+           r_compare, r_stage4, r_permutations, r_scorer, r_grasp, r_manip, r_proposals, r_rollout, r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose,
            lambda L: r_latency(L, "latency_h100", "one H100"), lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            r_frames]
 UNRECORDED = [  # results with no machine-readable record: named, never quoted
