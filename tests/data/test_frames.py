@@ -12,6 +12,20 @@ from gamma_jax.data.loader import from_arrays, in_input_frame
 from gamma_jax.sim.camera import look_at
 
 
+@pytest.fixture(scope="module")
+def level_net(tmp_path_factory):
+    """(config, fresh variables, checkpoint folder) of an untrained 512-point level-frame cpu network, shared by the
+    two predictor tests: one init, and the checkpoint-loaded predictor compiles once for both of them."""
+    from gamma_jax.model.config import cpu_config
+    from gamma_jax.model.network import init_model
+    from gamma_jax.training.checkpoint import save_inference_checkpoint
+
+    net = dataclasses.replace(cpu_config(), num_points=512, input_frame="level")
+    variables = init_model(net, jax.random.key(0))
+    checkpoint = save_inference_checkpoint(tmp_path_factory.mktemp("level") / "level", net, variables, {"test": 1})
+    return net, variables, checkpoint
+
+
 def random_cameras(count, seed=0):
     rng = np.random.default_rng(seed)
     poses = []
@@ -79,25 +93,24 @@ def test_arrays_in_level_frame_keep_lengths_and_labels():
 
 
 @pytest.mark.slow
-def test_level_frame_predictor_returns_camera_frame_outputs():
+def test_level_frame_predictor_returns_camera_frame_outputs(level_net):
     """A level-frame network given a cloud and its up vector equals the same weights run by hand on the levelled
     cloud, with the vector outputs turned back."""
     from gamma_jax.data.normalize import denormalize_lengths, normalize_cloud
-    from gamma_jax.infer.predict import Predictor
-    from gamma_jax.model.config import cpu_config
-    from gamma_jax.model.network import forward, init_model
+    from gamma_jax.infer.predict import load_predictor
+    from gamma_jax.model.network import apply_model
 
-    net = dataclasses.replace(cpu_config(), num_points=512, input_frame="level")
-    variables = init_model(net, jax.random.key(0))
+    net, variables, checkpoint = level_net
     rng = np.random.default_rng(4)
     cloud = rng.uniform(-0.5, 0.5, (512, 3)).astype(np.float32)
     rotation = random_cameras(1, seed=5)[0]
     up = up_in_camera(rotation)
-    predictor = Predictor(net, variables, "test")
+    predictor = load_predictor(checkpoint)  # the saved weights, as `gamma-jax predict` loads them
+    assert predictor.net_config == net
     out = predictor(cloud, up=up)
     level = level_rotation(up).astype(np.float32)
     normalised, _, scale = normalize_cloud(jax.numpy.asarray((cloud @ level.T)[None]))
-    manual = forward(net, variables, normalised, train=False)
+    manual = apply_model(net, variables, np.asarray(normalised))  # the plain network (jitted) on the levelled cloud
     np.testing.assert_allclose(out.direction, np.asarray(manual.direction[0]) @ level, atol=1e-4)
     np.testing.assert_allclose(out.offset, np.asarray(denormalize_lengths(manual.offset, scale)[0]) @ level,
                                atol=1e-4)
@@ -107,16 +120,12 @@ def test_level_frame_predictor_returns_camera_frame_outputs():
         predictor(cloud, up=np.ones(2))
 
 
-def test_predict_command_with_a_level_frame_checkpoint(tmp_path, capsys):
+def test_predict_command_with_a_level_frame_checkpoint(level_net, tmp_path, capsys):
     """`gamma-jax predict` feeds a level-frame network the up vector from the file's camera_rotation (or --up),
     and says what is missing for a bare cloud."""
     from gamma_jax.cli import main
-    from gamma_jax.model.config import cpu_config
-    from gamma_jax.model.network import init_model
-    from gamma_jax.training.checkpoint import save_inference_checkpoint
 
-    net = dataclasses.replace(cpu_config(), num_points=512, input_frame="level")
-    checkpoint = save_inference_checkpoint(tmp_path / "level", net, init_model(net, jax.random.key(0)), {"test": 1})
+    _, _, checkpoint = level_net
     rng = np.random.default_rng(6)
     points = rng.uniform(-0.4, 0.4, (512, 3)).astype(np.float32) + np.array([0, 0, 2.0], np.float32)
     np.savez(tmp_path / "cloud.npz", points=points, camera_rotation=random_cameras(1, seed=7)[0])
