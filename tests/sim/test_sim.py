@@ -22,6 +22,10 @@ from gamma_jax.sim.scene import OBJECT_GROUPS, SceneError, build_scene, check_st
 from gamma_jax.types import JointType
 
 CONFIG = RenderConfig(intrinsics=cam.Intrinsics(64, 64), num_points=512, chunk=1024, backend="native")
+# The polytope tests below share one chunk size and three views a batch: each (config, batch size) is one compiled
+# program of ~20 s on a 2-core CPU, so equal settings are compiled once.
+POLYTOPE = dataclasses.replace(CONFIG, backend="polytope", chunk=256)
+VIEWS = 3
 
 
 def _box(centre, size, name="") -> Piece:
@@ -146,10 +150,11 @@ def test_moving_a_joint_moves_exactly_its_points(scene, clouds):
 @pytest.mark.parametrize("backend", ["mjx", "polytope"])
 def test_backends_agree(scene, backend):
     """Every backend sees the native image: same geoms (grazing edge pixels aside), same depth, same labels."""
-    states = sample_states(jax.random.key(3), scene, 2)
-    keys = jax.random.split(jax.random.key(4), 2)
+    states = sample_states(jax.random.key(3), scene, VIEWS)
+    keys = jax.random.split(jax.random.key(4), VIEWS)
     native = make_native_renderer(scene, CONFIG)(keys, states)
-    full_cast = dataclasses.replace(CONFIG, backend=backend, stop_at_enough_hits=False)  # num_hits of every ray
+    other_config = POLYTOPE if backend == "polytope" else dataclasses.replace(CONFIG, backend=backend)
+    full_cast = dataclasses.replace(other_config, stop_at_enough_hits=False)  # num_hits of every ray
     other = make_renderer(scene, full_cast)(keys, states)
     np.testing.assert_allclose(np.asarray(native.camera_position), np.asarray(other.camera_position), atol=1e-6)
     hits_n, hits_o = np.asarray(native.num_hits), np.asarray(other.num_hits)
@@ -157,7 +162,7 @@ def test_backends_agree(scene, backend):
     for field in ("qpos", "part_type", "part_axis_world", "part_origin_world", "part_state"):
         np.testing.assert_allclose(np.asarray(getattr(native, field)), np.asarray(getattr(other, field)),
                                    atol=1e-5, err_msg=field)
-    for b in range(2):
+    for b in range(VIEWS):
         a, c = np.asarray(native.points[b]), np.asarray(other.points[b])
         nearest = np.min(np.linalg.norm(a[:, None] - c[None], axis=-1), axis=1)
         assert np.median(nearest) < 0.02  # same surfaces even where one edge pixel shifts the selection
@@ -228,9 +233,9 @@ def test_states_outside_limits_are_rejected(scene):
 @pytest.mark.parametrize("num_points", [512, 4000])  # 4000 > the object's pixels: every ray cast, then filled
 def test_stopping_at_enough_hits_changes_nothing(scene, num_points):
     """Casting rays in selection order and stopping at N hits gives exactly the points and labels of a full cast."""
-    config = dataclasses.replace(CONFIG, backend="polytope", num_points=num_points, chunk=256)
-    states = sample_states(jax.random.key(5), scene, 3)
-    keys = jax.random.split(jax.random.key(6), 3)
+    config = dataclasses.replace(POLYTOPE, num_points=num_points)
+    states = sample_states(jax.random.key(5), scene, VIEWS)
+    keys = jax.random.split(jax.random.key(6), VIEWS)
     full = make_renderer(scene, dataclasses.replace(config, stop_at_enough_hits=False))(keys, states)
     early = make_renderer(scene, config)(keys, states)
     for name, a, b in zip(*zip(*jax.tree_util.tree_leaves_with_path(full)), jax.tree.leaves(early)):
@@ -250,9 +255,9 @@ def test_coarser_padding_changes_nothing(scene):
     clouds of the default padding: padded rows are never hit."""
     from gamma_jax.data.config import SPLIT_PADDING
 
-    config = dataclasses.replace(CONFIG, backend="polytope", num_points=512, chunk=256)
-    states = sample_states(jax.random.key(7), scene, 2)
-    keys = jax.random.split(jax.random.key(8), 2)
+    config = POLYTOPE
+    states = sample_states(jax.random.key(7), scene, VIEWS)
+    keys = jax.random.split(jax.random.key(8), VIEWS)
     default = make_renderer(scene, config)(keys, states)
     coarse = make_renderer(scene, dataclasses.replace(config, padding=SPLIT_PADDING))(keys, states)
     for name, a, b in zip(*zip(*jax.tree_util.tree_leaves_with_path(default)), jax.tree.leaves(coarse)):
