@@ -36,3 +36,34 @@ def tiny_train_config(data_dirs, **changes):
                                seg_only_epochs=1, warmup_epochs=1.0, learning_rate=3e-3, checkpoint_every=5,
                                seed=7)
     return dataclasses.replace(base, **changes)
+
+
+def two_train_steps(data_dirs, devices=None) -> dict:
+    """Two train steps of the tiny config from a fresh state, data-parallel over `devices` (default: all): the
+    losses, where the batch and the state live, and the parameters' absolute sum. The sharded-training test runs
+    it on one device in the test process and on two in a subprocess."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from gamma_jax.data.loader import epoch_batches, load_dataset
+    from gamma_jax.model.network import ArticulationNet
+    from gamma_jax.training.step import Parallel, create_state, make_optimizer, make_train_step
+
+    config = tiny_train_config(data_dirs)
+    data = load_dataset(data_dirs["train"])
+    model, tx = ArticulationNet(tiny_net()), make_optimizer(config, 8)
+    batches = list(epoch_batches(data, 4, config.seed, 0))[:2]
+    parallel = Parallel.over(devices)
+    state = create_state(model, tx, jax.random.key(0), data.num_points, parallel)
+    step = make_train_step(model, tx, config, parallel)
+    losses = []
+    for batch in batches:
+        placed = parallel.put_batch(batch)
+        state, metrics = step(state, placed, jax.device_put(jax.random.key(1), parallel.replicated),
+                              jax.device_put(np.asarray(False), parallel.replicated))
+        losses.append(float(metrics["loss"]))
+    return {"losses": losses, "batch_devices": len(placed.points.sharding.device_set),
+            "shard_rows": sorted({s.data.shape[0] for s in placed.points.addressable_shards}),
+            "param_devices": len(jax.tree.leaves(state.params)[0].sharding.device_set),
+            "params": float(sum(jnp.sum(jnp.abs(p)) for p in jax.tree.leaves(state.params)))}

@@ -22,7 +22,7 @@ from gamma_jax.data.loader import (epoch_batches, epoch_permutation, eval_batche
                                    normalize_batch, steps_per_epoch)
 from gamma_jax.data.sample import Sample
 from gamma_jax.data.shards import ShardError, read_shard, write_shard
-from gamma_jax.model.network import ArticulationNet
+from gamma_jax.model.network import apply_model
 from gamma_jax.configs import from_dict, names, to_dict
 from gamma_jax.training.checkpoint import load_checkpoint, read_record
 from gamma_jax.training.config import ConfigMismatchError, TrainConfig, default_recipe
@@ -32,7 +32,7 @@ from gamma_jax.training.progress import ConsoleProgress
 from gamma_jax.training.run import train
 from gamma_jax.training.step import learning_rate_schedule
 from tests.helpers import REPO
-from tests.helpers.tiny import tiny_data_config, tiny_net, tiny_train_config
+from tests.helpers.tiny import tiny_data_config, tiny_net, tiny_train_config, two_train_steps
 
 
 @pytest.fixture(scope="session")
@@ -210,7 +210,7 @@ def test_checkpoints_refuse_another_config_and_export_for_inference(trained, tmp
     # inference with the exported variables reproduces the validation accuracy of the last epoch
     data = load_dataset(config.data.validation_dir)
     batch, _, _ = normalize_batch(Sample.from_arrays(data.arrays))
-    output = ArticulationNet(net_config).apply(variables, batch.points, train=False)
+    output = apply_model(net_config, variables, batch.points)  # jitted: one program, not one per op
     accuracy = float(jnp.mean(jnp.argmax(output.seg_logits, -1) == batch.labels.cls))
     assert accuracy == pytest.approx(summary["val_seg_accuracy"], abs=1e-6)
 
@@ -223,30 +223,10 @@ def test_missing_data_is_reported_with_the_command_to_make_it(tmp_path):
 
 SHARDED = r"""
 import json, sys
-import jax, jax.numpy as jnp, numpy as np
-from tests.helpers.tiny import tiny_net, tiny_train_config
-from gamma_jax.data.loader import epoch_batches, load_dataset
-from gamma_jax.model.network import ArticulationNet
-from gamma_jax.training.step import Parallel, create_state, make_optimizer, make_train_step
-dirs = json.loads(sys.argv[1])
-config = tiny_train_config(dirs)
-data = load_dataset(dirs["train"])
-model, tx = ArticulationNet(tiny_net()), make_optimizer(config, 8)
-batches = list(epoch_batches(data, 4, config.seed, 0))[:2]
-result = {"devices": len(jax.devices())}
-for name, parallel in (("one", Parallel.over(jax.devices()[:1])), ("two", Parallel.over())):
-    state = create_state(model, tx, jax.random.key(0), data.num_points, parallel)
-    step = make_train_step(model, tx, config, parallel)
-    losses = []
-    for batch in batches:
-        placed = parallel.put_batch(batch)
-        state, metrics = step(state, placed, jax.device_put(jax.random.key(1), parallel.replicated),
-                              jax.device_put(np.asarray(False), parallel.replicated))
-        losses.append(float(metrics["loss"]))
-    result[name] = {"losses": losses, "batch_devices": len(placed.points.sharding.device_set),
-                    "shard_rows": sorted({s.data.shape[0] for s in placed.points.addressable_shards}),
-                    "param_devices": len(jax.tree.leaves(state.params)[0].sharding.device_set),
-                    "params": float(sum(jnp.sum(jnp.abs(p)) for p in jax.tree.leaves(state.params)))}
+import jax
+from tests.helpers.tiny import two_train_steps
+from gamma_jax.training.step import Parallel
+result = {"devices": len(jax.devices()), "two": two_train_steps(json.loads(sys.argv[1]))}
 try:
     Parallel.over().check_batch_size(3)
 except ValueError as error:
@@ -257,13 +237,17 @@ print("RESULT" + json.dumps(result))
 
 @pytest.mark.slow
 def test_data_parallel_over_two_devices_matches_one(tiny_data):
-    env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    """The same two train steps on one device (here: the programs `trained` compiled) and split over two host
+    devices (a subprocess: the device count is fixed when JAX starts) give the same losses and parameters."""
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=2",
+           "JAX_COMPILATION_CACHE_DIR": jax.config.jax_compilation_cache_dir,  # reruns reuse its compiles
+           "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": str(jax.config.jax_persistent_cache_min_compile_time_secs)}
     run = subprocess.run([sys.executable, "-c", SHARDED, json.dumps(tiny_data)], cwd=REPO, env=env,
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     result = json.loads(run.stdout.split("RESULT")[-1])
     assert result["devices"] == 2
-    one, two = result["one"], result["two"]
+    one, two = two_train_steps(tiny_data, jax.devices()[:1]), result["two"]
     assert one["batch_devices"] == 1 and one["shard_rows"] == [4]
     assert two["batch_devices"] == 2 and two["shard_rows"] == [2]  # each device holds half the batch
     assert two["param_devices"] == 2  # the state is replicated
