@@ -22,7 +22,8 @@ Variants (the refit settings named explicitly, so a name means the same settings
   latest 30 % better than the estimate it would replace (`holdout_fraction=0.3`);
 - `refit-map-accept`: both;
 - `refit-map-push3`: `refit-map`, pushes refit only from the third segment on (`push_refit_after=3`);
-- `refit-map-origin`: `refit-map` + the origin term (1 mm / 5 cm).
+- `refit-map-origin`: `refit-map` + the origin term (1 mm / 5 cm); `-accept`: + the held-out acceptance;
+  `-type10`: a type change costs 10 mm instead of 5.
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (pickle) for a rerun with other variants.
 """
@@ -47,13 +48,16 @@ from gamma_jax.manip.tasks import outcome, parse_tasks, sample_trial
 PAPER = dict(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
 MAP = dict(PAPER, prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005)
 ACCEPT = dict(PAPER, holdout_fraction=0.3)
+MAP_ORIGIN = dict(MAP, prior_origin_weight=0.001, prior_origin_scale=0.05)
 # name: (RefitConfig overrides, ExecuteConfig overrides); open-loop and refit-pull-only are handled in run_variant
 VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {}),
             "refit-keep-type": (dict(redecide_type=False), {}), "refit-pull-only": ({}, {}),
             "refit-map": (MAP, {}), "refit-accept": (ACCEPT, {}),
             "refit-map-accept": (dict(MAP, holdout_fraction=0.3), {}),
             "refit-map-push3": (MAP, dict(push_refit_after=3)),
-            "refit-map-origin": (dict(MAP, prior_origin_weight=0.001, prior_origin_scale=0.05), {})}
+            "refit-map-origin": (MAP_ORIGIN, {}),
+            "refit-map-origin-accept": (dict(MAP_ORIGIN, holdout_fraction=0.3), {}),
+            "refit-map-origin-type10": (dict(MAP_ORIGIN, prior_type_cost=0.01), {})}
 
 
 def variant_config(name, config):
