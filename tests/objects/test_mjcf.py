@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import warnings
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
 import coacd
+from gamma_jax.objects.hull_cache import default_cache_dir
 from gamma_jax.objects.mjcf import ConversionError, convert, geom_link, load_converted
 from gamma_jax.objects.types import ALL_CATEGORIES, ArticulatedObject, Joint, Link, Piece, pose_from, rpy_matrix
 
@@ -323,13 +326,33 @@ def simulate_stably(model, steps=300):
     return data
 
 
+COACD_SEED = Path(__file__).parent / "coacd_seed"
+
+
+def seed_hull_cache() -> Path:
+    """The default CoACD cache, holding CoACD's results for the four costliest concave pieces of sample 7236.
+
+    Cold, those four take ~3.5 of the ~4 CPU minutes CoACD spends on 7236 on a 2-core machine (the 867-vertex one
+    alone ~2.5); its two cheapest concave pieces (24 and 47 vertices, ~8 s) are still decomposed by CoACD in the
+    test. The files are what `hull_cache.coacd_decompose` wrote for them (CoACD is deterministic here: two cold runs
+    gave identical arrays), named by the hash of mesh + CoACD settings + cache version, so a change to any of
+    those misses them and CoACD simply runs again."""
+    cache = default_cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    for seed in COACD_SEED.glob("*.npz"):
+        if not (cache / seed.name).exists():
+            shutil.copyfile(seed, cache / seed.name)
+    return cache
+
+
 @pytest.mark.slow
 def test_real_partnet_objects_convert_compile_and_simulate(shared_samples, tmp_path):
     from gamma_jax.objects.partnet import load_partnet
 
+    seed_hull_cache()
     for folder, kinds in (("7236", ["revolute"]), ("46236", ["revolute", "prismatic"])):
         obj = load_partnet(shared_samples / folder)
-        result = convert(obj, tmp_path / folder)  # default cache: $GAMMA_JAX_CACHE/coacd, cold ~40 s for 7236
+        result = convert(obj, tmp_path / folder)  # default cache: $GAMMA_JAX_CACHE/coacd (seeded above)
         summary = result.summary()
         assert [p["type"] for p in summary["movable_parts"]] == kinds
         for part in summary["movable_parts"]:
