@@ -135,12 +135,13 @@ def test_ball_query_matches_numpy_reference(method):
 def test_ball_query_more_samples_than_points_and_chunking():
     rng = np.random.default_rng(4)
     points = rng.uniform(-0.5, 0.5, (2, 12, 3)).astype(np.float32)
-    got = np.asarray(sampling.ball_query(points, points[:, :5], 2.0, 20))  # every point is a hit, k > N
+    query = jax.jit(sampling.ball_query, static_argnums=(2, 3), static_argnames="max_pairs")  # as the network runs it
+    got = np.asarray(query(points, points[:, :5], 2.0, 20))  # every point is a hit, k > N
     np.testing.assert_array_equal(got[0, 0], list(range(12)) + [0] * 8)
     cloud = rng.uniform(-0.5, 0.5, (3, 500, 3)).astype(np.float32)
     centres = cloud[:, :77]
-    whole = sampling.ball_query(cloud, centres, (0.1, 0.2), (8, 16))
-    chunked = sampling.ball_query(cloud, centres, (0.1, 0.2), (8, 16), max_pairs=3 * 500 * 10)  # 8 chunks
+    whole = query(cloud, centres, (0.1, 0.2), (8, 16))
+    chunked = query(cloud, centres, (0.1, 0.2), (8, 16), max_pairs=3 * 500 * 10)  # 8 chunks
     for a, b in zip(whole, chunked):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
@@ -152,8 +153,11 @@ def test_gather_and_three_nn_interpolation_match_numpy(method):
     known = rng.uniform(-0.5, 0.5, (2, 40, 3)).astype(np.float32)
     known[:, 20:30] = known[:, 10:20]  # duplicated known points: equal distances, lower index first
     features = rng.normal(size=(2, 40, 7)).astype(np.float32)
-    dist, index = sampling.three_nn(queries, known, max_pairs=2 * 40 * 64, method=method)  # chunked
-    out = sampling.three_nn_interpolate(queries, known, features)
+    # jitted, as the network runs them (op by op this test paid for ~70 one-op compiles)
+    nearest = jax.jit(sampling.three_nn, static_argnames=("max_pairs", "method"))
+    interpolate = jax.jit(sampling.three_nn_interpolate)
+    dist, index = nearest(queries, known, max_pairs=2 * 40 * 64, method=method)  # chunked
+    out = interpolate(queries, known, features)
     for b in range(2):
         ref_dist, ref_index, ref_out = three_nn_reference(queries[b], known[b], features[b])
         np.testing.assert_array_equal(np.asarray(index[b]), ref_index)
@@ -162,10 +166,10 @@ def test_gather_and_three_nn_interpolation_match_numpy(method):
     gathered = sampling.gather_points(features, index)
     np.testing.assert_array_equal(np.asarray(gathered[1]), features[1][np.asarray(index[1])])
     # fewer than three known points: the nearest repeats, and a single known point is copied everywhere
-    two = sampling.three_nn_interpolate(queries, known[:, :2], features[:, :2])
+    two = interpolate(queries, known[:, :2], features[:, :2])
     np.testing.assert_allclose(np.asarray(two[0]), three_nn_reference(queries[0], known[0, :2], features[0, :2])[2],
                                rtol=1e-4, atol=1e-5)
-    one = sampling.three_nn_interpolate(queries, known[:, :1], features[:, :1])
+    one = interpolate(queries, known[:, :1], features[:, :1])
     np.testing.assert_allclose(np.asarray(one), np.broadcast_to(features[:, :1], (2, 300, 7)), rtol=1e-5)
 
 
@@ -295,10 +299,14 @@ def _output_from(targets, logits_scale=10.0, wrong=False):
                      zeros[:, 0])
 
 
+# the loss as training runs it, jitted: op by op, each of these tests paid for ~50 one-op compiles
+jitted_loss = jax.jit(articulation_loss, static_argnames="seg_only")
+
+
 def test_loss_prefers_the_right_answer():
     targets = random_targets(np.random.default_rng(7), 2, 64)
-    right, right_metrics = articulation_loss(_output_from(targets), targets)
-    wrong, wrong_metrics = articulation_loss(_output_from(targets, wrong=True), targets)
+    right, right_metrics = jitted_loss(_output_from(targets), targets)
+    wrong, wrong_metrics = jitted_loss(_output_from(targets, wrong=True), targets)
     assert float(right) < float(wrong)
     assert float(right_metrics["accuracy"]) == 1.0 and float(wrong_metrics["accuracy"]) == 0.0
     for part in ("offset_loss", "projection_loss", "direction_loss"):
@@ -311,10 +319,10 @@ def test_loss_without_moving_points_is_finite_and_vector_free():
     targets = random_targets(np.random.default_rng(8), 2, 64, moving=False)
     targets = targets.replace(offset=jnp.full_like(targets.offset, jnp.nan))  # junk on static points is ignored
     output = _output_from(targets).replace(offset=jnp.zeros_like(targets.offset))
-    loss, metrics = articulation_loss(output, targets)
+    loss, metrics = jitted_loss(output, targets)
     assert np.isfinite(float(loss))
     assert all(float(metrics[k]) == 0.0 for k in ("offset_loss", "projection_loss", "direction_loss"))
-    grads = jax.grad(lambda o: articulation_loss(o, targets)[0])(output)
+    grads = jax.jit(jax.grad(lambda o: articulation_loss(o, targets)[0]))(output)
     assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree.leaves(grads))
     assert float(jnp.abs(grads.offset).max()) == 0.0
 
@@ -323,19 +331,19 @@ def test_seg_only_loss_ignores_vector_outputs_and_valid_mask_removes_points():
     rng = np.random.default_rng(9)
     targets = random_targets(rng, 2, 64)
     output = _output_from(targets, logits_scale=1.0).replace(offset=jnp.asarray(rng.normal(size=(2, 64, 3))))
-    grads = jax.grad(lambda o: articulation_loss(o, targets, seg_only=True)[0])(output)
+    grads = jax.jit(jax.grad(lambda o: articulation_loss(o, targets, seg_only=True)[0]))(output)
     for g in (grads.offset, grads.projection, grads.direction):
         assert float(jnp.abs(g).max()) == 0.0
     assert float(jnp.abs(grads.seg_logits).max()) > 0
-    seg_only, metrics = articulation_loss(output, targets, seg_only=True)
+    seg_only, metrics = jitted_loss(output, targets, seg_only=True)
     assert float(seg_only) == pytest.approx(float(metrics["seg_loss"]))
     assert float(metrics["offset_loss"]) != 0.0  # still reported
     valid = np.ones((2, 64), bool)
     valid[:, 32:] = False
     scrambled = output.replace(seg_logits=output.seg_logits.at[:, 32:].set(jnp.asarray(rng.normal(size=(2, 32, 3)))),
                                offset=output.offset.at[:, 32:].set(jnp.nan))
-    a = articulation_loss(output, targets, valid=valid)[0]
-    b = articulation_loss(scrambled, targets, valid=valid)[0]
+    a = jitted_loss(output, targets, valid=valid)[0]
+    b = jitted_loss(scrambled, targets, valid=valid)[0]
     assert float(a) == pytest.approx(float(b), rel=1e-6) and np.isfinite(float(b))
 
 
