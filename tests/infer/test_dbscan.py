@@ -8,6 +8,7 @@ three. The grouped / subset mode is checked against the host's `cluster.dbscan_l
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -99,6 +100,10 @@ def test_nan_features_raise_like_sklearn_or_are_masked_in_the_jitted_core():
     assert dbscan_labels(np.zeros((0, 3)), 0.5, 5).shape == (0,)
 
 
+# jitted, as device.estimate_on_device runs it (op by op, each call paid for 60-90 one-op compiles)
+jitted_group_dbscan = jax.jit(group_dbscan, static_argnames=("num_groups", "eps", "min_samples", "max_points"))
+
+
 def _host_group_keys(features, group, eps, min_samples, max_points):
     """The host path, group by group: cluster.dbscan_labels, as one negative id per (group, label), -1 noise."""
     keys = np.full(len(features), -1)
@@ -123,7 +128,7 @@ def test_grouped_and_subset_mode_match_the_host(max_points):
     n = len(features)
     subsets = subset_table(n, max_points) if max_points else np.zeros((1, 1), np.int32)
     scaled = scaled_min_samples_table(n, min_samples, max_points) if max_points else np.zeros(1, np.int32)
-    keys = np.asarray(group_dbscan(jnp.asarray(features), jnp.asarray(group), num_groups=2, eps=eps,
+    keys = np.asarray(jitted_group_dbscan(jnp.asarray(features), jnp.asarray(group), num_groups=2, eps=eps,
                                    min_samples=min_samples, max_points=max_points, subsets=jnp.asarray(subsets),
                                    scaled=jnp.asarray(scaled)))
     host = _host_group_keys(features, group, eps, min_samples, max_points)
@@ -139,7 +144,7 @@ def test_a_group_smaller_than_min_samples_is_all_noise():
     features = blobs_with_noise(6, count=200, noise=0)
     group = np.zeros(len(features), int)
     group[:7] = 1  # 7 points of group 1 < min_samples 8, even if they sit inside a dense blob
-    keys = np.asarray(group_dbscan(jnp.asarray(features), jnp.asarray(group), num_groups=2, eps=0.5,
+    keys = np.asarray(jitted_group_dbscan(jnp.asarray(features), jnp.asarray(group), num_groups=2, eps=0.5,
                                    min_samples=8, max_points=0, subsets=jnp.zeros((1, 1), jnp.int32),
                                    scaled=jnp.zeros(1, jnp.int32)))
     assert np.all(keys[:7] == -1) and np.any(keys[7:] >= 0)
