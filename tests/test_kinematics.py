@@ -156,6 +156,7 @@ def test_gradients_match_finite_differences():
         angles = jnp.asarray(rng.uniform(-1.5, 1.5, size=4))
         true_axis, true_origin = jnp.asarray(_random_axis(rng)), jnp.asarray(rng.normal(size=3))
 
+        @jax.jit  # one program for the 24 finite-difference evaluations (op by op: ~60 one-op compiles)
         def loss(axis, origin):
             revolute = jnp.sum(weights * kin.revolute_trajectory(points, axis, origin, angles))
             prismatic = jnp.sum(weights * kin.prismatic_trajectory(points, axis, angles))
@@ -164,7 +165,7 @@ def test_gradients_match_finite_differences():
             return revolute + prismatic + projection + 0.1 * metrics
 
         axis, origin = _random_axis(rng), rng.normal(size=3)
-        grad_axis, grad_origin = jax.grad(loss, argnums=(0, 1))(jnp.asarray(axis), jnp.asarray(origin))
+        grad_axis, grad_origin = jax.jit(jax.grad(loss, argnums=(0, 1)))(jnp.asarray(axis), jnp.asarray(origin))
         fd_axis = _central_difference(lambda a: loss(jnp.asarray(a), jnp.asarray(origin)), axis)
         fd_origin = _central_difference(lambda o: loss(jnp.asarray(axis), jnp.asarray(o)), origin)
         np.testing.assert_allclose(np.asarray(grad_axis), fd_axis, rtol=1e-5, atol=1e-6)
