@@ -167,10 +167,17 @@ def test_tiny_network_visibly_learns(trained):
 
 
 @pytest.mark.slow
-def test_resumed_run_ends_with_identical_parameters(trained, tiny_data, tmp_path):
+def test_stopped_and_killed_runs_resume_to_identical_parameters(trained, tmp_path):
+    """One run stopped three ways, each resumed from where it left off, ends bit-identical to the uninterrupted run:
+    a time-boxed call (the GPU machine's 10-minute commands) saves where it stops and the next call continues; a
+    run killed mid-epoch (nothing saved at the kill) resumes from its last periodic checkpoint. (One chained run
+    instead of one uninterrupted-length run per way of stopping: each costs a full training of the tiny net.)"""
     config, out, _ = trained
-    stopped = fit(config, tmp_path, net_config=tiny_net(), stop_after_steps=23)  # killed mid-epoch
-    assert stopped.stopped == "steps" and int(stopped.state.step) == 23 and len(stopped.history) == 2
+    timed = fit(config, tmp_path, net_config=tiny_net(), time_budget_s=0.0)
+    assert timed.stopped == "time" and int(timed.state.step) == 1
+    killed = fit(config, tmp_path, net_config=tiny_net(), stop_after_steps=23)  # killed mid-epoch
+    assert killed.resumed_from == 1  # the time-boxed call's checkpoint
+    assert killed.stopped == "steps" and int(killed.state.step) == 23 and len(killed.history) == 2
     resumed = fit(config, tmp_path, net_config=tiny_net())
     assert resumed.resumed_from == 20 and not resumed.interrupted  # last checkpoint before the kill
     _, reference = load_checkpoint(out)
@@ -270,17 +277,3 @@ def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
     assert float(schedule(0)) == pytest.approx(1e-5, rel=1e-4)
     assert float(schedule(1000)) == pytest.approx(1e-3, rel=1e-4)  # end of the 10 warm-up epochs
     assert float(schedule(10_000)) == pytest.approx(1e-5, rel=1e-3)  # cosine down to lr / 100
-
-
-@pytest.mark.slow
-def test_time_budget_checkpoints_and_resumes_identically(trained, tmp_path):
-    """A time-boxed call (the GPU machine's 10-minute commands) saves where it stops; the next call continues."""
-    config, out, _ = trained
-    stopped = fit(config, tmp_path, net_config=tiny_net(), time_budget_s=0.0)
-    assert stopped.stopped == "time" and int(stopped.state.step) == 1
-    resumed = fit(config, tmp_path, net_config=tiny_net())
-    assert resumed.resumed_from == 1 and not resumed.interrupted
-    _, reference = load_checkpoint(out)
-    _, variables = load_checkpoint(tmp_path)
-    for a, b in zip(jax.tree.leaves(reference), jax.tree.leaves(variables), strict=True):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
