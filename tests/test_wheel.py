@@ -55,18 +55,19 @@ def test_installed_wheel_predicts_with_the_shipped_weights(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(target), "JAX_PLATFORMS": "cpu",
            "JAX_COMPILATION_CACHE_DIR": str(REPO / ".cache" / "jax"),
            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.5"}
-    where = subprocess.run([sys.executable, "-c", "import gamma_jax; print(gamma_jax.__file__)"], cwd=work, env=env,
-                           capture_output=True, text=True, timeout=120)
-    assert Path(where.stdout.strip()).is_relative_to(target), where.stdout + where.stderr
+    # one interpreter for both lookups: where gamma_jax is imported from, and where the shipped weights are found
+    where = subprocess.run([sys.executable, "-c", "import gamma_jax; print(gamma_jax.__file__); "
+                            "from gamma_jax.infer.predict import default_checkpoint; print(default_checkpoint())"],
+                           cwd=work, env=env, capture_output=True, text=True, timeout=120)
+    assert where.returncode == 0, where.stderr[-3000:]
+    package_file, shipped = where.stdout.strip().splitlines()
+    assert Path(package_file).is_relative_to(target), where.stdout + where.stderr
     run = subprocess.run([str(target / "bin" / "gamma-jax"), "predict", "cloud.npy", "--up", "0", "-1", "0",
                           "--out", "pred.json"], cwd=work, env=env, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     result = json.loads((work / "pred.json").read_text())
     assert result["checkpoint"] == "gamma_jax/assets/checkpoints/gamma_gpu"  # records name it package-relative
-    lookup = subprocess.run([sys.executable, "-c", "from gamma_jax.infer.predict import default_checkpoint; "
-                             "print(default_checkpoint())"], cwd=work, env=env, capture_output=True, text=True,
-                            timeout=120)
-    assert Path(lookup.stdout.strip()) == target / "gamma_jax" / "assets" / "checkpoints" / "gamma_gpu", \
-        lookup.stdout + lookup.stderr  # ... and the weights come from the installed package
+    assert Path(shipped) == target / "gamma_jax" / "assets" / "checkpoints" / "gamma_gpu", \
+        where.stdout + where.stderr  # ... and the weights come from the installed package
     (estimate,) = result["estimates"]
     assert len(estimate["point_class"]) == 2048
