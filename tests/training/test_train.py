@@ -130,7 +130,10 @@ def trained(tiny_data, tmp_path_factory):
 
     def progress_fn(step, metrics):
         events.append((step, dict(metrics)))
-        console(step, metrics)
+        # every event but the first 7 epochs' ends, where the console would redraw curves.png (matplotlib: 2-5 s a
+        # figure on 2 cores): the last epoch's redraw (from all of metrics.jsonl) is the one checked below
+        if metrics.get("event") != "epoch" or metrics["epoch"] == config.epochs:
+            console(step, metrics)
 
     summary = train(config, out, net_config=tiny_net(), progress_fn=progress_fn)
     console.close()
