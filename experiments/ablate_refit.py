@@ -25,7 +25,7 @@ Variants (the refit settings named explicitly, so a name means the same settings
 - `refit-map-origin`: `refit-map` + the origin term (1 mm / 5 cm); `-accept`: + the held-out acceptance;
   `-type10`: a type change costs 10 mm instead of 5.
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
-only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (pickle) for a rerun with other variants.
+only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
 
 from __future__ import annotations
@@ -34,7 +34,6 @@ import argparse
 import dataclasses
 import datetime
 import json
-import pickle
 import tempfile
 import time
 from pathlib import Path
@@ -43,7 +42,7 @@ import jax
 import numpy as np
 
 from gamma_jax.eval.manipulation import axis_error_deg, execute_prepared, origin_error, prepare_trial
-from gamma_jax.manip.tasks import outcome, parse_tasks, sample_trial
+from gamma_jax.manip.tasks import TASKS, TrialSetup, outcome, parse_tasks, sample_trial
 
 PAPER = dict(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
 MAP = dict(PAPER, prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005)
@@ -57,7 +56,9 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-map-push3": (MAP, dict(push_refit_after=3)),
             "refit-map-origin": (MAP_ORIGIN, {}),
             "refit-map-origin-accept": (dict(MAP_ORIGIN, holdout_fraction=0.3), {}),
-            "refit-map-origin-type10": (dict(MAP_ORIGIN, prior_type_cost=0.01), {})}
+            "refit-map-origin-type10": (dict(MAP_ORIGIN, prior_type_cost=0.01), {}),
+            # "refit" is the shipped defaults; this is them with the prior's weight falling as 1/n past one segment
+            "refit-decay8": (dict(prior_reference_points=8), {})}
 
 
 def variant_config(name, config):
@@ -86,6 +87,42 @@ def prepare_object(gscene, predictor, scorer, render, tasks, config, seed, diago
             if not record["failure"]:
                 prepared.append((setup, record))
     return prepared
+
+
+def _encode(value):
+    """JSON form of a prepared trial's values (arrays tagged with their dtype, so they come back as they were)."""
+    if isinstance(value, np.ndarray):
+        return {"__array__": value.tolist(), "dtype": str(value.dtype)}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _encode(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_encode(v) for v in value]
+    return value
+
+
+def _decode(value):
+    if isinstance(value, dict):
+        if "__array__" in value:
+            return np.asarray(value["__array__"], dtype=value["dtype"])
+        return {k: _decode(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_decode(v) for v in value]
+    return value
+
+
+def save_prepared(path: Path, prepared) -> None:
+    rows = [{"setup": {**_encode(dataclasses.asdict(setup)), "task": setup.task.name}, "record": _encode(record)}
+            for setup, record in prepared]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rows))
+
+
+def load_prepared(path: Path):
+    rows = json.loads(path.read_text())
+    return [(TrialSetup(**{**_decode(row["setup"]), "task": TASKS[row["setup"]["task"]]}), _decode(row["record"]))
+            for row in rows]
 
 
 def offset_at(axis, origin, point, true_axis, true_origin) -> float:
@@ -179,14 +216,13 @@ def main() -> None:
                                          GripperConfig.cpu())
             diagonal = 2 * gscene.scene.radius
             cached = None if not args.cache else (
-                Path(args.cache) / f"{spec.name}_{args.tasks}_{args.trials}_{args.seed}_{args.back_push_fraction}.pkl")
+                Path(args.cache) / f"{spec.name}_{args.tasks}_{args.trials}_{args.seed}_{args.back_push_fraction}.json")
             if cached is not None and cached.exists():
-                prepared = pickle.loads(cached.read_bytes())
+                prepared = load_prepared(cached)
             else:
                 prepared = prepare_object(gscene, predictor, scorer, render, tasks, config, args.seed + index, diagonal)
                 if cached is not None:
-                    cached.parent.mkdir(parents=True, exist_ok=True)
-                    cached.write_bytes(pickle.dumps(prepared))
+                    save_prepared(cached, prepared)
             with make_rollout(gscene, "native") as engine:
                 for variant in args.variants:
                     rows = run_variant(variant, gscene, engine, prepared, config, diagonal)

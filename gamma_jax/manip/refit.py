@@ -39,13 +39,19 @@ Choices (what the paper leaves open)
 - Degenerate input: no valid point, a STATIC given type, or no valid point farther than `min_motion` from the
   start returns psi unchanged (`moved = False`); no NaN anywhere (safe norms, finite assignment costs).
 
-Robustness (issue 13: the refit must not worsen a good estimate; all off = the paper's loss, bit for bit)
+Robustness (issue 13: the refit must not worsen a good estimate; `paper()`: all off, the paper's loss bit for bit)
 - MAP prior (`prior_penalty`): the loss gets bounded costs for leaving the prior psi_0 (the network's estimate,
   `prior`): `w d^2 / (d^2 + s^2)` of the axis angle's sine and of the origin line's offset, a constant for a type
   change. Bounded, so the prior is worth at most w of mean residual: data that explain the points better by more
   than that (a long clean arc) override it at any distance, while the small gains of tilting toward noise, a
   short arc's or a sliding contact's (~0.1 mm for degrees), do not. A quadratic prior cannot do both: 1 - |u.u0|
   strong enough to hold a 10 deg arc held a 70 deg one 1.4-9 deg off a 20 deg-wrong start.
+  The bounded cost makes the objective non-convex (a fit started at psi_0 can stay in the prior's well while the
+  data lie far outside it), so the given type is also fitted to the data alone from the data's own circle or line
+  (`prior_free_start`, initialised as the other type's fit is) and the fit with the lower MAP objective is kept.
+  The paper's loss is a mean over the n points so far; against it the prior's weight falls as 1/n past one segment
+  (`prior_reference_points`, `prior_strength`), as a fixed prior does against a likelihood summed over n points:
+  a long track outweighs a wrong estimate sooner than a short one.
 - Acceptance (`holdout_fraction`): the same refit run on all but the latest points must predict those better
   (`path_residual`, by `accept_ratio` and `accept_abs`) than the psi given, else psi is kept (`accepted = False`).
 """
@@ -66,7 +72,7 @@ from gamma_jax.manip.types import JointEstimate, RefitResult
 from gamma_jax.types import JointType
 
 __all__ = ["RefitConfig", "refit", "refit_jit", "refit_batch", "refit_loss", "refit_plan_points", "matched_loss",
-           "prior_penalty", "path_residual", "holdout_masks"]
+           "prior_penalty", "prior_strength", "path_residual", "holdout_masks"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,11 +94,18 @@ class RefitConfig:
     switch_abs: float = 1e-4  # ... and lower by at least this (length units)
     max_radius_factor: float = 20.0  # revolute alternative refused when its circle is this x wider than the chord
     batch_chunk: int = 0  # refit_batch: 0 vmaps the whole batch; k > 0 vmaps k trials at a time (lax.map)
-    prior_axis_weight: float = 0.0  # MAP prior (length units): what leaving the prior's axis costs (0: the paper's)
-    prior_axis_scale: float = 0.05  # ... (rad) the axis cost's width: w d^2 / (d^2 + scale^2), d the angle
-    prior_origin_weight: float = 0.0  # ... (length units) what leaving the prior's origin line costs (revolute)
+    # MAP prior toward the network's estimate (all 0: the paper's loss). Chosen on validation, refit-map-origin-type10
+    # in experiments/results/ablate_refit/: 86 trials, success 74 % (the paper's loss) -> 80 %, 77 % open loop.
+    prior_axis_weight: float = 0.002  # (length units) what leaving the prior's axis costs at most
+    prior_axis_scale: float = 0.05  # ... (rad) the axis cost's width: w d^2 / (d^2 + scale^2), d the angle's sine
+    prior_origin_weight: float = 0.001  # ... (length units) what leaving the prior's origin line costs (revolute)
     prior_origin_scale: float = 0.05  # ... (length units) its width, d the line's distance at the start's foot
-    prior_type_cost: float = 0.0  # ... (length units) what a type other than the prior's costs
+    prior_type_cost: float = 0.01  # ... (length units) what a type other than the prior's costs (> the two above)
+    prior_free_start: bool = True  # ... also fit the data alone from psi and keep the lower MAP objective
+    prior_reference_points: int = 8  # ... > 0: the prior's weights hold for this many points (one segment) and
+    # scale as 1/n past them (a likelihood summed over n points against a fixed prior); 0: the same weight at any n.
+    # On validation (experiments/results/ablate_refit/: 86 trials) 81 % against 80 % with a constant weight, and
+    # unlike it, it frees a 15 deg / 10 cm wrong estimate on a 45 deg pull (tests/manip/test_execute.py).
     holdout_fraction: float = 0.0  # acceptance: > 0 holds out this fraction of the latest points (0: off)
     accept_ratio: float = 0.9  # ... accepted when the held-out residual of the early fit < this x the given psi's
     accept_abs: float = 5e-4  # ... and lower by at least this (length units)
@@ -108,7 +121,8 @@ class RefitConfig:
                   "prior_axis_weight": self.prior_axis_weight >= 0, "prior_axis_scale": self.prior_axis_scale > 0,
                   "prior_origin_weight": self.prior_origin_weight >= 0,
                   "prior_origin_scale": self.prior_origin_scale > 0, "prior_type_cost": self.prior_type_cost >= 0,
-                  "holdout_fraction": 0 <= self.holdout_fraction < 1, "accept_ratio": 0 < self.accept_ratio <= 1,
+                  "holdout_fraction": 0 <= self.holdout_fraction < 1,
+                  "prior_reference_points": self.prior_reference_points >= 0, "accept_ratio": 0 < self.accept_ratio <= 1,
                   "accept_abs": self.accept_abs >= 0}
         for name, ok in checks.items():
             if not ok:
@@ -118,6 +132,12 @@ class RefitConfig:
     @property
     def has_prior(self) -> bool:
         return self.prior_axis_weight > 0 or self.prior_origin_weight > 0 or self.prior_type_cost > 0
+
+    @classmethod
+    def paper(cls, **overrides) -> "RefitConfig":
+        """The paper's loss alone: no MAP prior, no held-out acceptance."""
+        return cls(**{"prior_axis_weight": 0.0, "prior_origin_weight": 0.0, "prior_type_cost": 0.0,
+                      "holdout_fraction": 0.0, **overrides})
 
     @classmethod
     def cpu(cls) -> "RefitConfig":
@@ -193,6 +213,16 @@ def _retract(params: dict) -> dict:
     return {**params, "axis": axis, "origin": origin}
 
 
+def prior_strength(valid: jax.Array, config: RefitConfig) -> jax.Array:
+    """The factor on the prior's weights for the points marked `valid`: 1, or with `prior_reference_points` = k,
+    min(1, k / n): the paper's loss is a mean over the n points, so a prior worth a fixed share of a summed
+    likelihood shrinks as 1/n: a long track outweighs a wrong estimate sooner than a short one does."""
+    if config.prior_reference_points <= 0:
+        return jnp.asarray(1.0, jnp.float32)
+    count = jnp.maximum(jnp.sum(valid), 1).astype(jnp.float32)
+    return jnp.minimum(1.0, config.prior_reference_points / count)
+
+
 def prior_penalty(joint: JointEstimate, start: jax.Array, prior: JointEstimate, config: RefitConfig) -> jax.Array:
     """The MAP prior's term (length units) of psi (whose path starts at `start`) against the prior psi_0: bounded
     (Geman-McClure) costs `w d^2 / (d^2 + s^2)` of the axis angle (d = sin of it, sign-blind) and, revolute, of
@@ -233,6 +263,7 @@ def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.A
     schedule = optax.cosine_decay_schedule(config.learning_rate, config.steps, alpha=config.final_lr_fraction)
     optimizer = optax.adam(schedule, b2=config.adam_b2)
     params = _retract({"axis": joint.axis, "origin": joint.origin, "start": start})
+    strength = prior_strength(valid, config)
 
     def joint_of(p):
         return JointEstimate(joint_type=joint.joint_type, axis=p["axis"], origin=p["origin"])
@@ -240,7 +271,7 @@ def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.A
     def loss_at(p, matched_displacements):
         loss = _pair_loss(actual, _planned_points(joint_of(p), p["start"], matched_displacements), valid)
         if config.has_prior:  # static: weight 0 is the paper's loss exactly
-            loss = loss + prior_penalty(joint_of(p), p["start"], prior, config)
+            loss = loss + strength * prior_penalty(joint_of(p), p["start"], prior, config)
         return loss
 
     def step(carry, _, cell_centres, half_cell):
@@ -270,8 +301,9 @@ def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.A
 
 
 def _other_type_start(prior: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.Array,
-                      config: RefitConfig) -> tuple[JointEstimate, jax.Array]:
-    """(initial psi of the other moving type from the data, whether it is usable)."""
+                      config: RefitConfig, same_type: bool = False) -> tuple[JointEstimate, jax.Array]:
+    """(initial psi of the other moving type, or of the prior's own with `same_type`, from the data; whether it is
+    usable)."""
     offsets = safe_norm(actual - start)
     far_dist = jnp.where(valid, offsets, -1.0)
     far = actual[jnp.argmax(far_dist)]
@@ -289,6 +321,7 @@ def _other_type_start(prior: JointEstimate, start: jax.Array, actual: jax.Array,
     circle_ok = circle_ok & (safe_norm(centre - start) <= config.max_radius_factor * chord_length)
     hinge_axis = safe_normalize(normal)
     other_type = jnp.where(prior.joint_type == JointType.REVOLUTE, JointType.PRISMATIC, JointType.REVOLUTE)
+    other_type = prior.joint_type if same_type else other_type
     revolute = other_type == JointType.REVOLUTE
     axis = jnp.where(revolute, hinge_axis, slide_axis)
     origin = jnp.where(revolute & circle_ok, centre, start)
@@ -298,6 +331,13 @@ def _other_type_start(prior: JointEstimate, start: jax.Array, actual: jax.Array,
     usable = jnp.where(revolute, circle_ok, chord_length > 0.0)
     axis = jnp.where(usable, axis, prior.axis)
     return JointEstimate(joint_type=other_type.astype(jnp.int32), axis=axis, origin=origin), usable
+
+
+def _fit_settings(config: RefitConfig) -> dict:
+    """The optimiser's settings of `config` (what `_fit` reads besides the prior)."""
+    names = ("steps", "learning_rate", "final_lr_fraction", "num_plan_points", "assign_every", "span_margin",
+             "adam_b2", "refine_within_cell")
+    return {name: getattr(config, name) for name in names}
 
 
 def _select(flag, a, b):
@@ -342,11 +382,20 @@ def refit(joint: JointEstimate, start_point: jax.Array, actual_points: jax.Array
     farthest = jnp.max(jnp.where(valid, safe_norm(actual_points - start_point), 0.0))
     moved = moving_type & jnp.any(valid) & (farthest > config.min_motion)
 
+    strength = prior_strength(valid, config)
+
     def objective(fit, fit_start, loss):
-        return loss + prior_penalty(fit, fit_start, anchor, config) if config.has_prior else loss
+        return loss + strength * prior_penalty(fit, fit_start, anchor, config) if config.has_prior else loss
 
     initial_loss = refit_loss(init, start_point, actual_points, valid, config)
     fitted, fitted_start, loss, history = _fit(init, start_point, actual_points, valid, config, anchor)
+    if config.has_prior and config.prior_free_start:  # the bounded prior's objective is not convex: fit the data
+        free_init, usable = _other_type_start(init, start_point, actual_points, valid, config, same_type=True)
+        free = _fit(free_init, start_point, actual_points, valid, RefitConfig.paper(**_fit_settings(config)), anchor)
+        better = usable & (objective(*free[:3]) < objective(fitted, fitted_start, loss))  # alone too from the data's
+        # own circle or line, keep the lower objective
+        fitted, fitted_start, loss = jax.tree.map(lambda a, b: jnp.where(better, a, b), free[:3],
+                                                  (fitted, fitted_start, loss))
     loss_other = jnp.asarray(jnp.inf, loss.dtype)
     switched = jnp.asarray(False)
     if config.redecide_type:

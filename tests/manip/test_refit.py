@@ -21,13 +21,10 @@ H = 60  # a trial-long buffer: three 20-point segments
 NOISE_RMS = {JointType.REVOLUTE: 0.001, JointType.PRISMATIC: 0.002}
 RADIUS = 0.4  # grasp point to hinge
 CONFIG = RefitConfig()  # vmaps the whole batch (the cpu preset maps it 8 trials at a time)
-PAPER = RefitConfig(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
-# The wrong starts must be fixed with the shipped settings, the paper's loss alone, and the robust refit's options
-# (the MAP prior toward the wrong estimate itself, the held-out acceptance): a long clean arc overrides the prior.
-WRONG_START_CONFIGS = {"shipped": CONFIG, "paper": PAPER,
-                       "map": RefitConfig(prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005),
-                       "map-accept": RefitConfig(prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005,
-                                                 holdout_fraction=0.3)}
+# The wrong starts must be fixed with the shipped settings (the MAP prior pulling toward the wrong estimate itself:
+# a long clean arc overrides it), the paper's loss alone, and the shipped settings + the held-out acceptance.
+WRONG_START_CONFIGS = {"shipped": CONFIG, "paper": RefitConfig.paper(),
+                       "shipped-accept": RefitConfig(holdout_fraction=0.3)}
 
 
 def _unit(v):
@@ -107,12 +104,14 @@ def test_batch_equals_one_by_one(batch):
     if name != "shipped":
         pytest.skip("one configuration is enough")
     # Batched and single reductions round differently; 400 steps carry that to ~1e-4 (0.01 deg), far below the
-    # refit's accuracy. A different trial's result is ~1e-2 away.
+    # refit's accuracy. A different trial's result is ~1e-2 away. With the MAP prior two fits are compared (from
+    # the prior and from the data alone); when they end equally good, rounding may keep the other one, whose loss
+    # differs by ~1e-4 (0.1 mm of mean residual) at the same axis and origin.
     for i in (0, 2):
         one = refit_jit(jax.tree.map(lambda x: x[i], joints), starts[i], actual[i], None, config=CONFIG)
         np.testing.assert_allclose(np.asarray(one.joint.axis), np.asarray(result.joint.axis[i]), atol=1e-3)
         np.testing.assert_allclose(np.asarray(one.joint.origin), np.asarray(result.joint.origin[i]), atol=2e-3)
-        np.testing.assert_allclose(float(one.loss), float(result.loss[i]), rtol=2e-2)
+        np.testing.assert_allclose(float(one.loss), float(result.loss[i]), rtol=2e-2, atol=2e-4)
         assert int(one.joint.joint_type) == int(result.joint.joint_type[i])
 
 

@@ -8,16 +8,14 @@ import numpy as np
 import pytest
 
 from gamma_jax.kinematics import axis_angle_error_deg, revolute_trajectory
-from gamma_jax.manip.refit import (RefitConfig, holdout_masks, path_residual, prior_penalty, refit_batch,
-                                   refit_jit)
+from gamma_jax.manip.refit import (RefitConfig, holdout_masks, path_residual, prior_penalty, prior_strength,
+                                   refit_batch, refit_jit)
 from gamma_jax.manip.types import JointEstimate, stack, unstack
 from gamma_jax.types import JointType
 
 H = 40  # the execution loop's buffer: 5 segments of 8 points
-PAPER = RefitConfig(num_plan_points=96, batch_chunk=8, prior_axis_weight=0.0, prior_origin_weight=0.0,
-                    prior_type_cost=0.0, holdout_fraction=0.0)
-ROBUST = RefitConfig(num_plan_points=96, batch_chunk=8, prior_axis_weight=0.002, prior_axis_scale=0.05,
-                     prior_type_cost=0.005)
+PAPER = RefitConfig.paper(num_plan_points=96, batch_chunk=8)  # the refit before the fix
+ROBUST = RefitConfig(num_plan_points=96, batch_chunk=8)  # the shipped defaults
 NOISE = 0.002  # RMS, as the drift seen in simulation on the first segments
 
 
@@ -112,7 +110,7 @@ def test_prior_terms_and_residuals():
     far = JointEstimate.create("revolute", [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     assert float(prior_penalty(far, start, door, config)) == pytest.approx(0.003, rel=0.01)
     tilted = JointEstimate.create("revolute", [np.sin(0.05), 0.0, np.cos(0.05)], [0.0, 0.0, 0.0])
-    axis_only = RefitConfig(prior_axis_weight=0.002, prior_axis_scale=0.05)
+    axis_only = RefitConfig.paper(prior_axis_weight=0.002, prior_axis_scale=0.05)
     assert float(prior_penalty(tilted, start, door, axis_only)) == pytest.approx(0.001, rel=0.01)
     drawer = door.replace(joint_type=jnp.asarray(int(JointType.PRISMATIC), jnp.int32))
     assert float(prior_penalty(drawer, start, door, config)) == pytest.approx(0.005)
@@ -125,10 +123,15 @@ def test_prior_terms_and_residuals():
     early, held = holdout_masks(jnp.asarray([True] * 10 + [False] * 4), 0.3)
     assert np.asarray(held).tolist() == [False] * 7 + [True] * 3 + [False] * 4
     assert np.asarray(early).tolist() == [True] * 7 + [False] * 7
+    # The prior's strength: 1 up to k = prior_reference_points points and k / n past them; constant with k = 0.
+    mask = lambda n: jnp.arange(40) < n  # noqa: E731
+    assert float(prior_strength(mask(32), RefitConfig(prior_reference_points=0))) == 1.0
+    decaying = RefitConfig()  # the shipped k = 8: one segment's points
+    assert [float(prior_strength(mask(n), decaying)) for n in (0, 5, 8, 16, 32)] == [1.0, 1.0, 1.0, 0.5, 0.25]
 
 
 def test_bad_prior_settings_are_refused():
     for name, value in (("prior_axis_weight", -1.0), ("prior_axis_scale", 0.0), ("prior_type_cost", -0.1),
-                        ("holdout_fraction", 1.0), ("accept_ratio", 0.0)):
+                        ("holdout_fraction", 1.0), ("accept_ratio", 0.0), ("prior_reference_points", -1)):
         with pytest.raises(ValueError, match=name):
             RefitConfig(**{name: value})
