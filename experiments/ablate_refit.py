@@ -23,7 +23,9 @@ Variants (the refit settings named explicitly, so a name means the same settings
 - `refit-map-accept`: both;
 - `refit-map-push3`: `refit-map`, pushes refit only from the third segment on (`push_refit_after=3`);
 - `refit-map-origin`: `refit-map` + the origin term (1 mm / 5 cm); `-accept`: + the held-out acceptance;
-  `-type10`: a type change costs 10 mm instead of 5.
+  `-type10`: a type change costs 10 mm instead of 5; `-free`: the given type also fitted from the data alone
+  (`prior_free_start`); `-decay8`: the prior's weight falling as 1/n past 8 points (`prior_reference_points`).
+  `refit-map-origin-type10-free-decay8` is the shipped setting (2026-12-16).
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -45,7 +47,9 @@ from gamma_jax.eval.manipulation import axis_error_deg, execute_prepared, origin
 from gamma_jax.manip.tasks import TASKS, TrialSetup, outcome, parse_tasks, sample_trial
 
 PAPER = dict(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
-MAP = dict(PAPER, prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005)
+# the prior as first tried: a constant weight, the fit from the prior's start only
+MAP = dict(PAPER, prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cost=0.005, prior_free_start=False,
+           prior_reference_points=0)
 ACCEPT = dict(PAPER, holdout_fraction=0.3)
 MAP_ORIGIN = dict(MAP, prior_origin_weight=0.001, prior_origin_scale=0.05)
 # name: (RefitConfig overrides, ExecuteConfig overrides); open-loop and refit-pull-only are handled in run_variant
@@ -57,8 +61,10 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-map-origin": (MAP_ORIGIN, {}),
             "refit-map-origin-accept": (dict(MAP_ORIGIN, holdout_fraction=0.3), {}),
             "refit-map-origin-type10": (dict(MAP_ORIGIN, prior_type_cost=0.01), {}),
-            # "refit" is the shipped defaults; this is them with the prior's weight falling as 1/n past one segment
-            "refit-decay8": (dict(prior_reference_points=8), {})}
+            # + the fit from the data alone (prior_free_start); + the weight falling as 1/n past 8 points (shipped)
+            "refit-map-origin-type10-free": (dict(MAP_ORIGIN, prior_type_cost=0.01, prior_free_start=True), {}),
+            "refit-map-origin-type10-free-decay8": (dict(MAP_ORIGIN, prior_type_cost=0.01, prior_free_start=True,
+                                                         prior_reference_points=8), {})}
 
 
 def variant_config(name, config):

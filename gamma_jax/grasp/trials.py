@@ -32,12 +32,15 @@ from gamma_jax.types import JointType
 class TrialConfig:
     """Commanded motion of a labelling trial and the thresholds of its label."""
 
-    revolute_angle: float = math.radians(20.0)  # commanded door rotation (rad)
-    prismatic_fraction: float = 0.06  # commanded drawer travel, as a fraction of the object's bbox diagonal
+    # The motion of a typical manipulation task (the protocol draws door Delta from 10-70 deg, drawer Delta from
+    # 0.05-0.225 x the diagonal: these are about the medians). A 20 deg / 0.06 x pull with half of it required
+    # (the labels before 2026-12-16) was passed by ~80 % of proposals, grasps that slip later in a task included.
+    revolute_angle: float = math.radians(40.0)  # commanded door rotation (rad)
+    prismatic_fraction: float = 0.12  # commanded drawer travel, as a fraction of the object's bbox diagonal
     speed: float = 0.15  # grasp-point speed along the path (m/s, or object units/s)
     waypoints: int = 16  # points of the Cartesian path
     min_opening: float = 1e-3  # pad gap (m) below which the hand holds nothing
-    moved_fraction: float = 0.5  # of the commanded displacement, in its direction
+    moved_fraction: float = 0.7  # of the commanded displacement, in its direction
 
     def __post_init__(self):
         for name in ("revolute_angle", "prismatic_fraction", "speed", "min_opening"):
