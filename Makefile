@@ -18,7 +18,7 @@ demo: $(STAMP)
 	$(BIN)/gamma-jax demo --out out/demo
 
 # `gamma-jax train` without CONFIG runs the recipe of this machine's shipped weights: `cpu` on a CPU (gamma_cpu), `gpu`
-# then `gpu_finetune`, then `gpu_finetune2` with an accelerator (gamma_gpu). CONFIG=smoke|cpu|gpu|gpu_finetune|gpu_finetune2|paper picks one preset;
+# then `gpu_finetune`, `gpu_finetune2`, `gpu_finetune3` with an accelerator (gamma_gpu). CONFIG=smoke|cpu|gpu|gpu_finetune|gpu_finetune2|gpu_finetune3|paper picks one preset;
 # TRAIN_ARGS adds options (e.g. --deadline 390, --set train.epochs=4). Renders missing data, resumes a killed run.
 train: $(STAMP)
 	$(BIN)/gamma-jax train $(if $(CONFIG),--config $(CONFIG)) $(TRAIN_ARGS)

@@ -113,7 +113,8 @@ def r_weights(L, f="gamma_jax/assets/checkpoints/gamma_gpu/record.json"):
     rec = L(f)
     last = rec["last_epoch"]
     return ("shipped weights `gamma_gpu`", [f], f"the authors' network, stage {rec.get('stage', '?')} of warm-started "
-            f"training (see its `README.md`), the default: last epoch's validation segmentation accuracy "
+            f"training (see its `README.md`), the default: last epoch's validation (that stage's own split: "
+            f"{rec['data']['preset']}) segmentation accuracy "
             f"{last['val_seg_accuracy']:.3f}, mean IoU {last['val_mean_iou']:.3f}; `gamma_cpu` (camera frame) and "
             f"`gamma_cpu_level` are the CPU-trained A/B pair")
 

@@ -110,7 +110,18 @@ def gpu_train_config() -> DataConfig:
     return dataclasses.replace(gpu_config(), name="gpu_train", states=8)
 
 
-PRESETS = {"smoke": smoke_config, "cpu": cpu_config, "gpu": gpu_config, "gpu_train": gpu_train_config}
+def gpu_train_variety_config() -> DataConfig:
+    """gamma_gpu's fourth stage: the generator's variety level 1 (flip-up / drop-down flaps, drop-down-door ovens,
+    unequal drawer stacks) and 160 training objects a category (640 objects x 4 states x 5 views = 12800 clouds);
+    validation at variety 1 too. The test splits are not drawn from this preset (their categories keep variety 0
+    in every preset that evaluates)."""
+    counts = {**gpu_config().objects_per_category, "train": 160}
+    return dataclasses.replace(gpu_config(), name="gpu_train_variety", states=4, object_variety=1,
+                               objects_per_category=counts)
+
+
+PRESETS = {"smoke": smoke_config, "cpu": cpu_config, "gpu": gpu_config, "gpu_train": gpu_train_config,
+           "gpu_train_variety": gpu_train_variety_config}
 RENDER_PRESETS = {"cpu": cpu_render, "gpu": gpu_render}
 
 

@@ -2,8 +2,9 @@
 
 - `smoke`: minutes on 2 cores (12 training objects, 15 short epochs): checks that the pipeline runs, nothing more.
 - `cpu`: the recipe of the shipped gamma_cpu weights (200 training objects, batch 8, 20 epochs; its record.json).
-- `gpu` then `gpu_finetune`: the two stages of the shipped gamma_gpu weights (its record.json): clouds rendered into
-  memory on the accelerator, 12 planned epochs at 1e-3, then a warm start at 5e-4 for 8 more.
+- `gpu`, `gpu_finetune`, `gpu_finetune2`, `gpu_finetune3`: the four stages of the shipped gamma_gpu weights (its
+  record.json): clouds rendered into memory on the accelerator, 12 planned epochs at 1e-3, then warm starts at 5e-4
+  and 2.5e-4 for 8 more each, then 4e-4 on more and more varied objects (`gpu_train_variety`).
 - `paper`: the authors' schedule (batch 16, Adam 1e-3, 10 warm-up epochs then cosine to lr/100, 100 epochs,
   segmentation loss only for the first 5) at the paper's data scale.
 `default_recipe()` is what `gamma-jax train` (and `make train`) runs without `--config`: the shipped weights' recipe
@@ -104,10 +105,18 @@ def gpu_finetune_config() -> TrainConfig:
 
 
 def gpu_finetune2_config() -> TrainConfig:
-    """gamma_gpu's third stage (the shipped weights since 2026-12-16): a warm start from the second stage's export,
+    """gamma_gpu's third stage: a warm start from the second stage's export,
     Adam 2.5e-4, 8 epochs, no segmentation-only epoch."""
     return dataclasses.replace(gpu_config(), name="gpu_finetune2", epochs=8, seg_only_epochs=0, learning_rate=2.5e-4,
                                init_from="out/train/gpu_finetune/inference")
+
+
+def gpu_finetune3_config() -> TrainConfig:
+    """gamma_gpu's fourth stage (the shipped weights since 2026-12-16, cut at 5 of its 8 epochs): a warm start from
+    the third stage's export on the gpu_train_variety data (more and more varied objects), Adam 4e-4, 8 epochs."""
+    data = shards("gpu_train_variety", in_memory=True, validation_every=10)
+    return dataclasses.replace(gpu_config(), name="gpu_finetune3", data=data, epochs=8, seg_only_epochs=0,
+                               learning_rate=4e-4, init_from="out/train/gpu_finetune2/inference")
 
 
 def paper_config() -> TrainConfig:
@@ -117,15 +126,15 @@ def paper_config() -> TrainConfig:
 
 
 PRESETS = {"smoke": smoke_config, "cpu": cpu_config, "gpu": gpu_config, "gpu_finetune": gpu_finetune_config,
-           "gpu_finetune2": gpu_finetune2_config, "paper": paper_config}
+           "gpu_finetune2": gpu_finetune2_config, "gpu_finetune3": gpu_finetune3_config, "paper": paper_config}
 
 
 def default_recipe() -> tuple[str, ...]:
     """The presets, in order, that made the shipped weights of this machine's kind: ('gpu', 'gpu_finetune',
-    'gpu_finetune2') when JAX sees an accelerator, else ('cpu',)."""
+    'gpu_finetune2', 'gpu_finetune3') when JAX sees an accelerator, else ('cpu',)."""
     import jax
 
-    return ("cpu",) if jax.default_backend() == "cpu" else ("gpu", "gpu_finetune", "gpu_finetune2")
+    return ("cpu",) if jax.default_backend() == "cpu" else ("gpu", "gpu_finetune", "gpu_finetune2", "gpu_finetune3")
 
 
 def get_config(name: str) -> TrainConfig:

@@ -72,7 +72,10 @@ def test_shipped_checkpoints_json_loads_with_the_one_serialiser(name):
     assert {k: written[k] for k in record["train_config"]} == {**record["train_config"],
                                                                 "data": {**written["data"],
                                                                          **record["train_config"]["data"]}}
-    assert train.init_from is None and not train.data.in_memory  # fields added since take their defaults
+    if "init_from" not in record["train_config"]:  # written before these fields existed: they take their defaults
+        assert train.init_from is None and not train.data.in_memory
+    else:  # gamma_gpu's stage 4: a warm start rendered into memory
+        assert train.init_from and train.data.in_memory
     with pytest.raises(ConfigError, match=r"NetConfig\.sa_levels\[0\]\.radii: expected a tuple"):
         from_dict(NetConfig, {**net_json, "sa_levels": [{**net_json["sa_levels"][0], "radii": 0.1}]})
     with pytest.raises(ConfigError, match=r"TrainConfig\.epochs: expected an int, got 'many'"):
@@ -101,23 +104,26 @@ def test_the_registry_presets_are_the_recipes_of_the_shipped_weights():
     level = resolve("cpu", {"net": {"input_frame": "level"}})
     _same_recipe(level.train, level_record["train_config"])
     assert level.net == from_dict(NetConfig, level_json)
-    # gamma_gpu: `--config gpu` (stage 1), `--config gpu_finetune` (stage 2), `--config gpu_finetune2` (stage 3,
-    # the record's top level)
+    # gamma_gpu: `--config gpu` (stage 1), `--config gpu_finetune` (stage 2), `--config gpu_finetune2` (stage 3),
+    # `--config gpu_finetune3` (stage 4, the record's top level)
     net_json, record = shipped("gamma_gpu")
-    stage1, stage2, stage3 = resolve("gpu"), resolve("gpu_finetune"), resolve("gpu_finetune2")
-    _same_recipe(stage1.train, record["stages"][0]["train_config"])
-    _same_recipe(stage2.train, record["stages"][1]["train_config"])
-    _same_recipe(stage3.train, record["train_config"])
-    assert [s["stage"] for s in record["stages"]] == [1, 2, 3]
-    assert stage1.net == stage2.net == stage3.net == from_dict(NetConfig, net_json)
-    assert stage2.train.init_from == f"out/train/{stage1.train.name}/inference"
-    assert stage3.train.init_from == f"out/train/{stage2.train.name}/inference"
-    data = record["data"]
-    for run in (stage1, stage2, stage3):
+    stages = [resolve(name) for name in ("gpu", "gpu_finetune", "gpu_finetune2", "gpu_finetune3")]
+    for run, written in zip(stages[:3], record["stages"]):
+        _same_recipe(run.train, written["train_config"])
+    _same_recipe(stages[3].train, record["train_config"])
+    assert record["stages"][3]["train_config"] == record["train_config"]
+    assert [s["stage"] for s in record["stages"]] == [1, 2, 3, 4]
+    assert all(run.net == from_dict(NetConfig, net_json) for run in stages)
+    for before, run in zip(stages, stages[1:]):
+        assert run.train.init_from == f"out/train/{before.train.name}/inference"
+    # stages 1-3 trained on the same data (written with stage 3), stage 4 on its own
+    for run, data in zip(stages, [record["stages"][2]["data"]] * 3 + [record["data"]]):
         assert (run.data.seed, run.data.states, run.data.views) == (data["seed"], data["states"], data["views"])
-        assert 4 * run.data.objects_per_category["train"] == data["train_objects"] == 328
+        assert 4 * run.data.objects_per_category["train"] == data["train_objects"]
         assert run.train.data.in_memory and run.train.data.validation_every == data["validation_every"] == 10
         assert run.data.render == configs.get("render", "gpu")
+    assert record["stages"][2]["data"]["train_objects"] == 328 and record["data"]["train_objects"] == 640
+    assert stages[3].data.object_variety == record["data"]["object_variety"] == 1
 
 
 def test_overrides_set_typed_fields_and_name_the_field_that_is_wrong():
