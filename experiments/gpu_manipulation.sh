@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# One GPU-machine command for Table II: `gamma-jax eval manipulation` for both test splits x the four variants, in
+# parallel (JOBS processes, each pinned by taskset to its own cores; the network runs on the GPU, the native engine
+# on the process's cores), each starting no new object after DEADLINE s; then `gamma-jax eval table2`.
+# Everything lands in $OUT/manipulation/ and one tarball $OUT/results.tar (the device returns at most 8 files).
+# Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> LIMIT=20 TRIALS=5 DEADLINE=420 bash experiments/gpu_manipulation.sh
+set -uo pipefail
+: "${OUT:?set OUT}"
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
+RESULTS="$OUT/manipulation"
+mkdir -p "$RESULTS"
+trap '(cd "$OUT" && tar cf /tmp/manip_results.tar manipulation && mv /tmp/manip_results.tar results.tar && rm -rf manipulation)' EXIT
+CORES=$(nproc)
+JOBS=${JOBS:-8}
+PER=$(( CORES / JOBS ))
+start=$(date +%s)
+k=0
+for split in unseen-instances unseen-categories; do
+  for variant in full no-affordance no-adaptation oracle; do
+    cores="$(( k * PER ))-$(( k * PER + PER - 1 ))"
+    name="manip_${split//-/_}_$variant"
+    taskset -c "$cores" python3 -m gamma_jax.cli eval manipulation --split "$split" --variant "$variant" \
+      --limit "${LIMIT:-20}" --trials "${TRIALS:-5}" --deadline "${DEADLINE:-420}" --out "$RESULTS/$name.json" \
+      > "$RESULTS/$name.log" 2>&1 &
+    k=$(( k + 1 ))
+  done
+done
+wait
+echo "[$(( $(date +%s) - start )) s] manipulation records done"
+python3 -m gamma_jax.cli eval table2 --results "$RESULTS" 2>&1 | tail -3
+tail -n 3 "$RESULTS"/*.log | tr '\r' '\n' | grep -v "it/s\]$\|s/it\]$\|obj/s\]$\|s/obj\]$" | tail -40
