@@ -34,6 +34,13 @@ def group_metrics(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray) ->
             "roc_auc": auc, "n_parts": len(top1), "n_trials": int(len(labels))}
 
 
+def figure_name(index: int, name: str) -> str:
+    """The PNG's file name for the index-th object named `name` (a split's object name, or a folder as given on the
+    command line: its last component, with anything but letters, digits, '-' and '_' made '_')."""
+    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(str(name)).name) or "object"
+    return f"{index:03d}_{stem}.png"
+
+
 def run_grasp_benchmark(objects, predictor, scorer, render_config, config: GraspDataConfig, *, seed: int,
                         engine_name: str = "native", cache_dir=None, progress: bool = True,
                         figures_dir=None, max_figures: int = 6) -> dict:
@@ -69,7 +76,7 @@ def run_grasp_benchmark(objects, predictor, scorer, render_config, config: Grasp
                 continue
             scores = np.asarray(score(scorer_config, params, inputs_from_arrays(arrays)))
             if examples:
-                figures.append(plot_example(Path(figures_dir) / f"{index:03d}_{name}.png", examples[0], scores,
+                figures.append(plot_example(Path(figures_dir) / figure_name(index, name), examples[0], scores,
                                             arrays, f"{name} ({category})", config))
             trials += len(scores)
             per_object.append({"name": name, "category": category, "scores": scores,

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 import pytest
 
-from gamma_jax.eval.grasp import group_metrics, run_grasp_benchmark, write_grasp_report
+from gamma_jax.eval.grasp import figure_name, group_metrics, run_grasp_benchmark, write_grasp_report
 
 
 def test_group_metrics_by_hand():
@@ -57,3 +57,9 @@ def test_benchmark_runs_one_object_and_draws_it(tmp_path):
     out = write_grasp_report(results, tmp_path / "grasp.json", "test")
     assert json.loads(out.read_text())["average"]["n_parts"] == average["n_parts"]
     assert "000_drawer_cabinet.png" in out.with_suffix(".md").read_text()
+
+
+def test_figure_names_are_flat_file_names():
+    assert figure_name(0, "cabinet_0000") == "000_cabinet_0000.png"
+    assert figure_name(1, "../shared/partnet_mobility_samples/7236") == "001_7236.png"  # a folder: no subfolders
+    assert figure_name(12, "/data/my obj.v2/") == "012_my_obj_v2.png"
