@@ -113,9 +113,11 @@ def write_table2(records: dict, out: str | Path, command: str = "") -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data = summary(records)
-    (out / "table2.json").write_text(json.dumps({"table2": data, "paper": PAPER, "command": command}, indent=1) + "\n")
     commits = sorted({r["commit"] for r in records.values()})
     devices = sorted({r["device"] for r in records.values()})
+    (out / "table2.json").write_text(json.dumps({"table2": data, "paper": PAPER, "command": command,
+                                                   "commit": ", ".join(commits), "device": ", ".join(devices)},
+                                                  indent=1) + "\n")
     lines = ["# Table II: manipulation success % (trials in brackets)", "",
              f"Made by `{command}` from {len(records)} records ({', '.join(sorted(Path(r['path']).name for r in records.values()))}); "
              f"commit {', '.join(commits)}; device {', '.join(devices)}.", "",
