@@ -119,10 +119,15 @@ def r_weights(L, f="gamma_jax/assets/checkpoints/gamma_gpu/record.json"):
             f"`gamma_cpu_level` are the CPU-trained A/B pair")
 
 
+def arrow(rows, key, fmt="{:.1f}"):
+    """'first -> second' of `key` in two rows (a checkpoint comparison's before and after)."""
+    return f"{fmt.format(rows[0][key])} -> {fmt.format(rows[1][key])}"
+
+
 def r_compare(L, f=f"{RESULTS}/compare_checkpoints/compare.json"):
     rec = L(f)
     a, b = rec["rows"][:2]
-    pair = lambda k, fmt: f"{fmt.format(a[k])} -> {fmt.format(b[k])}"  # noqa: E731
+    pair = lambda k, fmt: arrow(rec["rows"], k, fmt)  # noqa: E731
     return ("stage 3 vs stage 2 on validation", [f], f"{rec['objects']} validation objects, {rec['clouds']} views "
             f"(`{a['checkpoint']}` -> `{b['checkpoint']}`): AP75 {pair('ap75', '{:.1f}')}, type "
             f"{pair('type_acc', '{:.1f}')} %, axis {pair('axis_err_deg', '{:.2f}')} deg, origin "
@@ -133,11 +138,9 @@ def r_stage4(L, folder=f"{RESULTS}/stage4_variety/compare"):
     files = [f"{folder}/variety_0/compare.json", f"{folder}/variety_1/compare.json", f"{folder}/real_partnet_stage4.json",
              f"{RESULTS}/modeling/real_partnet.json"]
     v0, v1, real4, real3 = (L(f) for f in files)
-
-    def pair(rows, k, fmt="{:.1f}"):
-        return f"{fmt.format(rows[0][k])} -> {fmt.format(rows[1][k])}"
-    real = {k: f"{real3['average'][k]:.1f} -> {real4['average'][k]:.1f}" for k in ("ap75", "type_acc", "axis_err_deg")}
-    return ("stage 4 (generator variety 1, 640 objects; not shipped: see its README)", files,
+    pair = arrow
+    real = {k: arrow([real3["average"], real4["average"]], k) for k in ("ap75", "type_acc", "axis_err_deg")}
+    return ("stage 4 (generator variety 1, 640 objects; shipped since session 8: see its README)", files,
             f"validation, variety 0 ({v0['clouds']} views): AP75 {pair(v0['rows'], 'ap75')}, axis "
             f"{pair(v0['rows'], 'axis_err_deg', '{:.2f}')} deg, origin {pair(v0['rows'], 'origin_err_norm', '{:.2f}')}; "
             f"variety 1 ({v1['clouds']} views): AP75 {pair(v1['rows'], 'ap75')}, type {pair(v1['rows'], 'type_acc')} %, "
