@@ -126,9 +126,14 @@ def save_prepared(path: Path, prepared) -> None:
 
 
 def load_prepared(path: Path):
-    rows = json.loads(path.read_text())
-    return [(TrialSetup(**{**_decode(row["setup"]), "task": TASKS[row["setup"]["task"]]}), _decode(row["record"]))
-            for row in rows]
+    """The (setup, record) pairs `save_prepared` wrote; a file that is not such a cache is named in the error."""
+    try:
+        rows = json.loads(path.read_text())
+        return [(TrialSetup(**{**_decode(row["setup"]), "task": TASKS[row["setup"]["task"]]}), _decode(row["record"]))
+                for row in rows]
+    except (ValueError, KeyError, TypeError) as error:
+        raise SystemExit(f"{path}: not a prepared-trials cache of ablate_refit.py ({error!r}); delete it to prepare "
+                         f"the trials again") from error
 
 
 def offset_at(axis, origin, point, true_axis, true_origin) -> float:
