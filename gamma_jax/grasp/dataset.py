@@ -75,7 +75,8 @@ def to_world(points_c: np.ndarray, rotation_wc: np.ndarray, position_w: np.ndarr
 
 def label_object(gscene: GripperScene, engine, predictor, render_config, seed: int, diagonal: float,
                  config: GraspDataConfig, *, infer_config=None, examples: list | None = None) -> dict[str, np.ndarray]:
-    """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, part, cloud}.
+    """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, palm_occlusion,
+    part, cloud, true_type}.
 
     `seed` decides the states, cameras and proposals (with `config.seed`). When `examples` is a list, the first
     simulated (cloud, part)'s geometry is appended to it (points, the simulated proposals in trial order, the part
@@ -128,6 +129,7 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                                    arrays["part_axis_world"][sample][k], arrays["part_origin_world"][sample][k],
                                    tcp, rot_w, np.asarray(chosen.width), displacement, config.trial)
             inputs = scorer_inputs(points, outputs, part, chosen, up, predictor.net_config.input_frame)
+            occlusion = proposal_palm_occlusion(points, chosen, config.proposal)
             if examples is not None and not rows:
                 mask = np.zeros(len(points), bool)
                 mask[np.asarray(part.point_indices)] = True
@@ -136,11 +138,24 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
             rows.append({**{f"x_{name}": np.asarray(getattr(inputs, name)) for name in FIELDS},
                          "success": labels.success, "held": labels.held, "moved": labels.moved,
                          "displacement": labels.displacement.astype(np.float32),
+                         "palm_occlusion": occlusion.astype(np.float32),
                          "part": np.full(len(keep), k, np.int32), "cloud": np.full(len(keep), sample, np.int32),
                          "true_type": np.full(len(keep), joint_type, np.int32)})
     if not rows:
         return {}
     return {key: np.concatenate([row[key] for row in rows]) for key in rows[0]}
+
+
+def proposal_palm_occlusion(points: np.ndarray, proposals, config: ProposalConfig) -> np.ndarray:
+    """(K,) swept-palm occlusion of proposals on a camera-frame cloud (`grasp.visibility`), whatever
+    `config.max_palm_occlusion` is: stored with the labels to measure what the free-space test would keep."""
+    from gamma_jax.grasp.visibility import palm_occlusion_jit
+
+    points = jax.numpy.asarray(points, jax.numpy.float32)
+    return np.asarray(palm_occlusion_jit(points, jax.numpy.ones(len(points), bool), jax.numpy.zeros(3),
+                                         jax.numpy.asarray(proposals.position), jax.numpy.asarray(proposals.rotation),
+                                         jax.numpy.asarray(proposals.depth), config, sweep=config.approach_sweep,
+                                         bin_size=config.free_space_bin, tolerance=config.free_space_tolerance))
 
 
 def inputs_from_arrays(arrays: dict[str, np.ndarray]) -> ScorerInputs:
@@ -179,7 +194,8 @@ def load_labels(folder: str | os.PathLike) -> dict[str, np.ndarray]:
     tables = [(i, t) for i, t in enumerate(tables) if "success" in t]
     if not tables:
         raise ValueError(f"{folder}: no grasp-label shards with trials")
-    keys = [k for k in tables[0][1] if not k.startswith("meta_")]
+    # fields every shard has (shards written before a diagnostic field was added lack it)
+    keys = [k for k in tables[0][1] if not k.startswith("meta_") and all(k in t for _, t in tables)]
     out = {k: np.concatenate([t[k] for _, t in tables]) for k in keys}
     out["object"] = np.concatenate([np.full(len(t["success"]), i, np.int32) for i, t in tables])
     return out

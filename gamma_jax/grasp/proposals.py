@@ -9,7 +9,9 @@ length along z) within the opening: the first point the far pad touches. A pose 
 - the pads close on the part only: every cloud point between the open fingers, inside the pads' band, is a point of
   the part within [-clearance, width + clearance] along x (p0 is the first contact, nothing else is squeezed);
 - no cloud point (whole cloud, every part) lies in the two finger boxes or the palm box of the fully open hand, grown
-  by `collision_margin` and swept back along -z by `approach_sweep` (`gamma_jax.grasp.hand`).
+  by `collision_margin` and swept back along -z by `approach_sweep` (`gamma_jax.grasp.hand`);
+- with `max_palm_occlusion` < 1, at most that fraction of the swept palm lies behind seen surfaces, where hidden
+  parts may be (`gamma_jax.grasp.visibility`).
 Single views. Every visible normal faces the camera, so on a convex part no two seen surfaces have opposed normals
 (measured: no pair within mu = 0.5 among 20 parts of rendered cabinets). The far contact is then the part's silhouette
 seen from the hand, the hidden far side assumed to end there (the hand opens wider by `clearance`); `alignment[:, 1]`
@@ -47,6 +49,7 @@ from flax import struct
 from gamma_jax.grasp.hand import hand_coordinates, inside_hand, orthonormal, unit
 from gamma_jax.grasp.normals import CloudError, check_points, estimate_normals
 from gamma_jax.grasp.types import ProposalKind, Proposals, concatenate
+from gamma_jax.grasp.visibility import palm_occlusion
 
 
 class ProposalError(ValueError):
@@ -80,6 +83,10 @@ class ProposalConfig:
     clearance: float = 0.003  # contact tolerance along x (sensor noise), extra opening past the far contact
     collision_margin: float = 0.002
     approach_sweep: float = 0.15  # hand travel from the pre-grasp, swept by the collision boxes
+    max_palm_occlusion: float = 1.0  # grasps whose swept palm lies more than this fraction behind seen surfaces
+    #                                  are invalid (`grasp.visibility`; 1.0: no such test)
+    free_space_bin: float = 0.005  # ray-bin size of the range image (~3 pixels of the cpu render)
+    free_space_tolerance: float = 0.02  # a palm sample this far behind its bin's nearest seen depth is occluded
     push_standoff: float = 0.005
     back_push_fraction: float = 0.5  # of push candidates approaching the surface's hidden side (along +n; see below)
     seed_floor: float = 0.002  # seed weight of flat points (surface variation is ~0 on planes, up to 1/3)
@@ -93,7 +100,8 @@ class ProposalConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"ProposalConfig.{name} must be positive, got {value}")
-        for name in ("clearance", "collision_margin", "approach_sweep", "push_standoff", "seed_floor"):
+        for name in ("clearance", "collision_margin", "approach_sweep", "push_standoff", "seed_floor",
+                     "free_space_tolerance"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"ProposalConfig.{name} must be >= 0, got {value}")
@@ -102,6 +110,10 @@ class ProposalConfig:
             if not 0 <= getattr(self, count) <= getattr(self, pool):
                 raise ValueError(f"ProposalConfig.{count} ({getattr(self, count)}) must lie in [0, {pool} = "
                                  f"{getattr(self, pool)}]")
+        if not 0.0 <= self.max_palm_occlusion <= 1.0:
+            raise ValueError(f"ProposalConfig.max_palm_occlusion must lie in [0, 1], got {self.max_palm_occlusion}")
+        if not 0.0 < self.free_space_bin < 0.5:
+            raise ValueError(f"ProposalConfig.free_space_bin must lie in (0, 0.5), got {self.free_space_bin}")
         if not 0.0 <= self.back_push_fraction <= 1.0:
             raise ValueError(f"ProposalConfig.back_push_fraction must lie in [0, 1], got {self.back_push_fraction}")
         if self.num_grasps + self.num_pushes == 0:
@@ -211,6 +223,13 @@ def _certain_rejects(points, valid, part, origin, frame, depth, config: Proposal
     return jnp.any(valid & (palm | other), axis=1)
 
 
+def grasp_palm_occlusion(cloud: SurfaceCloud, position, rotation, depth, config: ProposalConfig):
+    """(K,) fraction of each grasp's swept palm behind seen surfaces of `cloud` (`grasp.visibility`)."""
+    return palm_occlusion(cloud.points, cloud.valid, cloud.viewpoint, position, rotation, depth, config,
+                          sweep=config.approach_sweep, bin_size=config.free_space_bin,
+                          tolerance=config.free_space_tolerance)
+
+
 def _seed_weights(cloud: SurfaceCloud, config: ProposalConfig):
     return jnp.where(cloud.part & cloud.valid, jnp.maximum(cloud.variation, config.seed_floor), 0.0)
 
@@ -247,6 +266,9 @@ def sample_grasps(key, cloud: SurfaceCloud, config: ProposalConfig) -> Proposals
                                              p0, rotation, depth)
     if config.strict_antipodal:
         ok = ok & (far_alignment >= config.cone_cosine)
+    if config.max_palm_occlusion < 1.0:
+        ok = ok & (grasp_palm_occlusion(cloud, p0 + width[:, None] / 2 * closing, rotation, depth, config)
+                   <= config.max_palm_occlusion)
     best = jnp.argsort(~ok, stable=True)[: config.num_grasps]
     width, ok = jnp.where(ok, width, 0.0)[best], ok[best]
     near_alignment = -jnp.sum(n0 * closing, -1)[best]
