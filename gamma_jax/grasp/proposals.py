@@ -83,8 +83,9 @@ class ProposalConfig:
     clearance: float = 0.003  # contact tolerance along x (sensor noise), extra opening past the far contact
     collision_margin: float = 0.002
     approach_sweep: float = 0.15  # hand travel from the pre-grasp, swept by the collision boxes
-    max_palm_occlusion: float = 1.0  # grasps whose swept palm lies more than this fraction behind seen surfaces
-    #                                  are invalid (`grasp.visibility`; 1.0: no such test)
+    max_palm_occlusion: float = 0.2  # grasps whose swept palm lies more than this fraction behind seen surfaces
+    #                                  are invalid (`grasp.visibility`; 1.0: no such test). On validation labels
+    #                                  (experiments/results/free_space) those succeed 17 % of the time, the rest 77 %
     free_space_bin: float = 0.005  # ray-bin size of the range image (~3 pixels of the cpu render)
     free_space_tolerance: float = 0.02  # a palm sample this far behind its bin's nearest seen depth is occluded
     push_standoff: float = 0.005

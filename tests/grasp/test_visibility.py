@@ -80,7 +80,7 @@ def test_the_free_space_test_drops_grasps_whose_palm_is_behind_a_seen_surface():
     points, labels = _plate_scene()
     strict = dataclasses.replace(CONFIG, max_palm_occlusion=0.2)
     key = jax.random.key(0)
-    loose = propose(key, points, CONFIG, part=1, labels=labels)
+    loose = propose(key, points, dataclasses.replace(CONFIG, max_palm_occlusion=1.0), part=1, labels=labels)
     kept = propose(key, points, strict, part=1, labels=labels)
     cloud = surface_cloud(points, CONFIG, part=1, labels=labels)
 
