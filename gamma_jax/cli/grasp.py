@@ -87,9 +87,7 @@ def benchmark_objects(args: argparse.Namespace):
 
 def load_scorer_for(predictor, path):
     """(ScorerConfig, params) restored against the shapes this predictor's features have."""
-    import numpy as np
-
-    from gamma_jax.grasp.features import ScorerInputs
+    from gamma_jax.grasp.features import example_inputs
     from gamma_jax.grasp.scorer import load_scorer
 
     if path is None:
@@ -97,13 +95,7 @@ def load_scorer_for(predictor, path):
 
         path = CHECKPOINTS / DEFAULT_SCORER
     config = predictor.net_config
-    width = config.sa_levels[-1].out_features
-    example = ScorerInputs(global_feature=np.zeros((1, width), np.float32),
-                           part_feature=np.zeros((1, config.head_width), np.float32),
-                           joint_type=np.ones(1, np.int32), axis=np.zeros((1, 3), np.float32),
-                           origin=np.zeros((1, 3), np.float32), part_centre=np.zeros((1, 3), np.float32),
-                           position=np.zeros((1, 3), np.float32), rotation=np.zeros((1, 3, 3), np.float32),
-                           width=np.zeros(1, np.float32), scale=np.ones(1, np.float32))
+    example = example_inputs(config.sa_levels[-1].out_features, config.head_width)
     return load_scorer(path, example)
 
 

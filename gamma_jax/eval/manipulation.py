@@ -141,7 +141,8 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
         scores = None
     elif task.needs_grasp:
         scores = affordance.grasp_scores(scorer, points, outputs, part, proposals, up,
-                                         predictor.net_config.input_frame) if scorer is not None else None
+                                         predictor.net_config.input_frame,
+                                         config.proposal) if scorer is not None else None
     else:
         scores = affordance.push_prior(proposals, part.joint_type, part.axis, part.origin, task.direction)
     index = affordance.choose(scores, valid, rng)

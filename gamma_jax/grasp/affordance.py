@@ -11,6 +11,7 @@ reversed for closing) times its lever arm (revolute: distance from the axis, rel
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from gamma_jax.data.frames import input_rotation
@@ -19,8 +20,20 @@ from gamma_jax.grasp.features import ScorerInputs, motion_tangent
 from gamma_jax.types import JointType
 
 
-def scorer_inputs(points: np.ndarray, outputs, part, proposals, up: np.ndarray, input_frame: str) -> ScorerInputs:
-    """ScorerInputs of K proposals on one estimated `part` of a camera-frame cloud (levelled, scale-normalised)."""
+def scorer_inputs(points: np.ndarray, outputs, part, proposals, up: np.ndarray, input_frame: str,
+                  hand=None) -> ScorerInputs:
+    """ScorerInputs of K proposals on one estimated `part` of a camera-frame cloud (levelled, scale-normalised;
+    the local geometry in the hand frame, metres). `hand`: the ProposalConfig the proposals came from (default
+    `ProposalConfig()`), for the hand's size and the free-space settings."""
+    from gamma_jax.grasp.local import local_feature
+    from gamma_jax.grasp.proposals import ProposalConfig
+
+    hand = hand or ProposalConfig()
+    mask = np.zeros(len(points), bool)
+    mask[np.asarray(part.point_indices)] = True
+    local = local_feature(jnp.asarray(points, jnp.float32), jnp.ones(len(points), bool), jnp.asarray(mask),
+                          jnp.zeros(3), jnp.asarray(proposals.position), jnp.asarray(proposals.rotation),
+                          jnp.asarray(proposals.depth), jnp.asarray(proposals.alignment), hand)
     rotation = input_rotation(input_frame, up, ())  # input-from-camera
     centre, scale = (np.asarray(a, np.float64) for a in cloud_frame(points @ rotation.T))
     count = proposals.num
@@ -37,7 +50,8 @@ def scorer_inputs(points: np.ndarray, outputs, part, proposals, up: np.ndarray, 
         part_centre=tile(level_point(part_points.mean(axis=0))),
         position=level_point(np.asarray(proposals.fingertip)).astype(np.float32),
         rotation=np.einsum("ij,kjl->kil", rotation, np.asarray(proposals.rotation)).astype(np.float32),
-        width=np.asarray(proposals.width, np.float32), scale=np.full(count, float(scale), np.float32))
+        width=np.asarray(proposals.width, np.float32), scale=np.full(count, float(scale), np.float32),
+        local=np.asarray(local, np.float32))
 
 
 def push_prior(proposals, joint_type: int, axis, origin, direction: int) -> np.ndarray:
@@ -55,12 +69,13 @@ def push_prior(proposals, joint_type: int, axis, origin, direction: int) -> np.n
     return alignment * arm / max(float(arm.max()), 1e-9)
 
 
-def grasp_scores(scorer, points, outputs, part, proposals, up, input_frame: str) -> np.ndarray:
-    """(K,) scorer outputs s in [0, 1] for the proposals; `scorer` = (ScorerConfig, params)."""
+def grasp_scores(scorer, points, outputs, part, proposals, up, input_frame: str, hand=None) -> np.ndarray:
+    """(K,) scorer outputs s in [0, 1] for the proposals; `scorer` = (ScorerConfig, params); `hand` as in
+    `scorer_inputs`."""
     from gamma_jax.grasp.scorer import score
 
     config, params = scorer
-    inputs = scorer_inputs(points, outputs, part, proposals, up, input_frame)
+    inputs = scorer_inputs(points, outputs, part, proposals, up, input_frame, hand)
     return np.asarray(score(config, params, jax.tree.map(np.asarray, inputs)))
 
 

@@ -128,7 +128,8 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
             labels, _ = run_trials(gscene, engine, arrays["qpos"][sample], k, joint_type,
                                    arrays["part_axis_world"][sample][k], arrays["part_origin_world"][sample][k],
                                    tcp, rot_w, np.asarray(chosen.width), displacement, config.trial)
-            inputs = scorer_inputs(points, outputs, part, chosen, up, predictor.net_config.input_frame)
+            inputs = scorer_inputs(points, outputs, part, chosen, up, predictor.net_config.input_frame,
+                                   config.proposal)
             occlusion = proposal_palm_occlusion(points, chosen, config.proposal)
             if examples is not None and not rows:
                 mask = np.zeros(len(points), bool)

@@ -7,6 +7,8 @@ GAMMA scores a grasp by an MLP over `[f_gg, f_ap, f_gp]`:
   the part's centre) plus the part's mean per-point network feature (`PartEstimate.feature`);
 - `f_gp`, the grasp-pose feature: the hand's approach and closing axes, its opening, and how they sit against the
   joint's motion at the grasp point (cosines with the axis and with the tangent of the part's motion).
+Ours adds a fourth, `f_lg`: the cloud around the pads in the hand's frame (`grasp.local`), what the fingers will
+close on; a scorer with `ScorerConfig.local_width = 0` ignores it (the paper's three features).
 
 Frame and units. Everything is expressed in the gravity-levelled cloud frame (the network's input frame, so "up" is
 the same for every camera) with lengths divided by the cloud's scale (the authors' normalisation: the cloud's largest
@@ -21,6 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from gamma_jax import kinematics
+from gamma_jax.grasp.local import LOCAL_WIDTH
 from gamma_jax.types import NUM_CLASSES, JointType
 
 ARTICULATION_GEOMETRY_WIDTH = NUM_CLASSES + 3 + 3 + 1 + 3  # one-hot, axis, moment arm, its length, centre offset
@@ -45,6 +48,7 @@ class ScorerInputs:
     rotation: jax.Array  # (B, 3, 3) hand orientation
     width: jax.Array  # (B,) opening in metres
     scale: jax.Array  # (B,) the cloud's normalisation scale in metres (lengths above are already divided by it)
+    local: jax.Array  # (B, LOCAL_WIDTH) the cloud around the pads in the hand frame, metres (`grasp.local`)
 
 
 def motion_tangent(joint_type: jax.Array, axis: jax.Array, origin: jax.Array, point: jax.Array) -> jax.Array:
@@ -79,6 +83,17 @@ def pose_feature(inputs: ScorerInputs) -> jax.Array:
     return jnp.concatenate([approach, closing, opening, cosines], axis=-1)
 
 
+def example_inputs(global_width: int, part_width: int) -> ScorerInputs:
+    """One zero row shaped like a network's scorer inputs (for restoring or initialising a scorer)."""
+    import numpy as np
+
+    zeros = lambda *shape: np.zeros((1, *shape), np.float32)  # noqa: E731
+    return ScorerInputs(global_feature=zeros(global_width), part_feature=zeros(part_width),
+                        joint_type=np.ones(1, np.int32), axis=zeros(3), origin=zeros(3), part_centre=zeros(3),
+                        position=zeros(3), rotation=zeros(3, 3), width=np.zeros(1, np.float32),
+                        scale=np.ones(1, np.float32), local=zeros(LOCAL_WIDTH))
+
+
 def check_inputs(inputs: ScorerInputs) -> None:
     """Raise ValueError naming the field when shapes disagree or values are not finite (call outside jit)."""
     import numpy as np
@@ -87,7 +102,7 @@ def check_inputs(inputs: ScorerInputs) -> None:
     if len(batch) != 1:
         raise ValueError(f"ScorerInputs.joint_type must have shape (B,), got {batch}")
     expected = {"global_feature": 2, "part_feature": 2, "axis": 2, "origin": 2, "part_centre": 2, "position": 2,
-                "rotation": 3, "width": 1, "scale": 1}
+                "rotation": 3, "width": 1, "scale": 1, "local": 2}
     for name, rank in expected.items():
         value = np.asarray(getattr(inputs, name))
         if value.ndim != rank or value.shape[0] != batch[0]:

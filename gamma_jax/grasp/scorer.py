@@ -7,6 +7,7 @@ computed once per cloud and the scorer trained in seconds. The three branches:
 - f_gg (1024 for the shipped network) -> Dense(global_width) -> ReLU;
 - f_ap (geometry + part feature, see `features.articulation_feature`) -> Dense(part_width) -> ReLU;
 - f_gp = MLP(pose_widths) over `features.pose_feature`;
+and, with `local_width` > 0, ours: f_lg (`grasp.local`, the cloud around the pads) -> Dense(local_width) -> ReLU;
 then MLP(head_widths) -> one logit. Trained with binary cross-entropy (optax, AdamW), the positive class weighted by
 the label balance so that rare successes are not drowned.
 """
@@ -33,6 +34,7 @@ class ScorerConfig:
 
     global_width: int = 128
     part_width: int = 128
+    local_width: int = 0  # f_lg branch (`grasp.local`); 0: the paper's three features only (checkpoints before it)
     pose_widths: tuple[int, ...] = (64, 64)
     head_widths: tuple[int, ...] = (256, 128)
     learning_rate: float = 1e-3
@@ -45,20 +47,22 @@ class ScorerConfig:
         for name in ("global_width", "part_width", "epochs", "batch_size"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"ScorerConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.local_width < 0:
+            raise ValueError(f"ScorerConfig.local_width must be >= 0, got {self.local_width}")
         if self.learning_rate <= 0:
             raise ValueError(f"ScorerConfig.learning_rate must be positive, got {self.learning_rate}")
 
     @classmethod
     def cpu(cls) -> "ScorerConfig":
-        return cls(epochs=40, batch_size=128)
+        return cls(epochs=40, batch_size=128, local_width=64)
 
     @classmethod
     def gpu(cls) -> "ScorerConfig":
-        return cls(epochs=80, batch_size=512)
+        return cls(epochs=80, batch_size=512, local_width=64)
 
 
 class AffordanceScorer(nn.Module):
-    """[f_gg, f_ap, f_gp] -> logit of the grasp's success (apply `jax.nn.sigmoid` for the score s)."""
+    """[f_gg, f_ap, f_gp(, f_lg)] -> logit of the grasp's success (apply `jax.nn.sigmoid` for the score s)."""
 
     config: ScorerConfig
 
@@ -70,7 +74,10 @@ class AffordanceScorer(nn.Module):
         f_gp = pose_feature(inputs)
         for i, width in enumerate(cfg.pose_widths):
             f_gp = nn.relu(nn.Dense(width, name=f"pose_{i}")(f_gp))
-        x = jnp.concatenate([f_gg, f_ap, f_gp], axis=-1)
+        branches = [f_gg, f_ap, f_gp]
+        if cfg.local_width:
+            branches.append(nn.relu(nn.Dense(cfg.local_width, name="local")(inputs.local)))
+        x = jnp.concatenate(branches, axis=-1)
         for i, width in enumerate(cfg.head_widths):
             x = nn.relu(nn.Dense(width, name=f"head_{i}")(x))
         return nn.Dense(1, name="logit")(x)[..., 0]

@@ -28,19 +28,14 @@ def test_benchmark_runs_one_object_and_draws_it(tmp_path):
     from gamma_jax.assets import CHECKPOINTS
     from gamma_jax.data.config import cpu_render
     from gamma_jax.grasp.dataset import GraspDataConfig
-    from gamma_jax.grasp.features import ScorerInputs
+    from gamma_jax.grasp.features import example_inputs
     from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
     from gamma_jax.infer.predict import load_predictor
     from gamma_jax.objects.procedural import generate
 
     predictor = load_predictor(CHECKPOINTS / "gamma_cpu")
     net = predictor.net_config
-    example = ScorerInputs(global_feature=np.zeros((1, net.sa_levels[-1].out_features), np.float32),
-                           part_feature=np.zeros((1, net.head_width), np.float32), joint_type=np.ones(1, np.int32),
-                           axis=np.zeros((1, 3), np.float32), origin=np.zeros((1, 3), np.float32),
-                           part_centre=np.zeros((1, 3), np.float32), position=np.zeros((1, 3), np.float32),
-                           rotation=np.zeros((1, 3, 3), np.float32), width=np.zeros(1, np.float32),
-                           scale=np.ones(1, np.float32))
+    example = example_inputs(net.sa_levels[-1].out_features, net.head_width)
     scorer_config = ScorerConfig.cpu()
     scorer = (scorer_config, init_scorer(scorer_config, example, jax.random.key(0)))
     config = GraspDataConfig(states=1, views=1, proposals_per_part=4)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from gamma_jax.grasp.features import ScorerInputs, motion_tangent
+from gamma_jax.grasp.local import LOCAL_WIDTH
 from gamma_jax.grasp.scorer import ScorerConfig, evaluate_scores, load_scorer, save_scorer, score, train_scorer
 from gamma_jax.types import JointType
 
@@ -20,7 +21,8 @@ def _random_inputs(rng, count, global_width=16, part_width=8):
         axis=axis.astype(np.float32), origin=rng.normal(scale=0.3, size=(count, 3)).astype(np.float32),
         part_centre=rng.normal(scale=0.1, size=(count, 3)).astype(np.float32),
         position=rng.normal(scale=0.3, size=(count, 3)).astype(np.float32), rotation=rotation,
-        width=rng.uniform(0.01, 0.08, size=count).astype(np.float32), scale=np.full(count, 0.6, np.float32))
+        width=rng.uniform(0.01, 0.08, size=count).astype(np.float32), scale=np.full(count, 0.6, np.float32),
+        local=rng.normal(size=(count, LOCAL_WIDTH)).astype(np.float32))
 
 
 def _rule(inputs):
@@ -61,3 +63,17 @@ def test_evaluate_scores_and_bad_inputs():
         train_scorer(ScorerConfig(epochs=1), bad, np.zeros(8))
     with pytest.raises(ValueError, match="ScorerConfig.batch_size"):
         ScorerConfig(batch_size=0)
+
+
+def test_the_local_branch_learns_what_only_the_local_feature_knows():
+    """A label that lives in the local geometry alone (the pads' occupancy): the paper's three features cannot see
+    it, the f_lg branch can."""
+    rng = np.random.default_rng(2)
+    train, val = _random_inputs(rng, 2048), _random_inputs(rng, 256)
+    rule = lambda inputs: (np.asarray(inputs.local)[:, :8].sum(1) > 0).astype(np.float32)  # noqa: E731
+    aucs = {}
+    for width in (0, 16):
+        config = ScorerConfig(epochs=10, batch_size=128, learning_rate=3e-3, local_width=width)
+        _, history = train_scorer(config, train, rule(train), val_inputs=val, val_labels=rule(val))
+        aucs[width] = history[-1]["val_roc_auc"]
+    assert aucs[16] > 0.8 and aucs[0] < 0.65, aucs
