@@ -162,6 +162,15 @@ def r_scorer(L, f="gamma_jax/assets/checkpoints/affordance_gpu/record.json"):
             f"epoch's validation ROC AUC {rec['history'][-1]['val_roc_auc']:.3f} (goal {AUC_GOAL})")
 
 
+def r_free_space(L, f=f"{RESULTS}/free_space/free_space.json"):
+    rec = L(f)
+    row = next(r for r in rec["thresholds"] if r["max_palm_occlusion"] == 0.2)
+    return ("seen-free-space test of grasps (default `max_palm_occlusion` 0.2)", [f],
+            f"{rec['objects']} validation objects, {rec['trials']} simulated proposals: it drops "
+            f"{100 - row['kept_fraction']:.1f} % of them, whose success is {row['dropped_success']:.1f} % against "
+            f"{row['kept_success']:.1f} % kept; {row['pairs_without_grasp']} of {row['pairs']} parts left without a grasp")
+
+
 def r_grasp(L):
     names = {"unseen_instances": "unseen instances", "unseen_categories": "unseen categories",
              "real_partnet": "the real objects"}
@@ -266,7 +275,8 @@ def r_frames(L):
 
 
 SUMMARY = [r_render_cpu, r_render_gpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
-           r_compare, r_stage4, r_permutations, r_scorer, r_grasp, r_manip, r_proposals, r_rollout, r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose,
+           r_compare, r_stage4, r_permutations, r_scorer, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
+           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose,
            lambda L: r_latency(L, "latency_h100", "one H100"), lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            r_frames]
 UNRECORDED = [  # results with no machine-readable record: named, never quoted
