@@ -58,7 +58,10 @@ class ScorerConfig:
 
     @classmethod
     def gpu(cls) -> "ScorerConfig":
-        return cls(epochs=80, batch_size=512, local_width=64)
+        # 25 epochs: at 80 the scores saturate (46 % of validation scores > 0.999, ~11 proposals of a part tied at
+        # the top, so top-1 is arbitrary among them); 25 keeps them apart: validation top-1 86.0 vs 84.9 %, ROC AUC
+        # 0.749 vs 0.740 (48 + 16 objects, affordance_gpu's README)
+        return cls(epochs=25, batch_size=512, local_width=64)
 
 
 class AffordanceScorer(nn.Module):
