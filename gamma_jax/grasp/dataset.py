@@ -130,7 +130,7 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                                    tcp, rot_w, np.asarray(chosen.width), displacement, config.trial)
             inputs = scorer_inputs(points, outputs, part, chosen, up, predictor.net_config.input_frame,
                                    config.proposal)
-            occlusion = proposal_palm_occlusion(points, chosen, config.proposal)
+            occlusion = np.asarray(inputs.local)[:, -1]  # the swept palm's occlusion (grasp.local's last column)
             if examples is not None and not rows:
                 mask = np.zeros(len(points), bool)
                 mask[np.asarray(part.point_indices)] = True
@@ -145,18 +145,6 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
     if not rows:
         return {}
     return {key: np.concatenate([row[key] for row in rows]) for key in rows[0]}
-
-
-def proposal_palm_occlusion(points: np.ndarray, proposals, config: ProposalConfig) -> np.ndarray:
-    """(K,) swept-palm occlusion of proposals on a camera-frame cloud (`grasp.visibility`), whatever
-    `config.max_palm_occlusion` is: stored with the labels to measure what the free-space test would keep."""
-    from gamma_jax.grasp.visibility import palm_occlusion_jit
-
-    points = jax.numpy.asarray(points, jax.numpy.float32)
-    return np.asarray(palm_occlusion_jit(points, jax.numpy.ones(len(points), bool), jax.numpy.zeros(3),
-                                         jax.numpy.asarray(proposals.position), jax.numpy.asarray(proposals.rotation),
-                                         jax.numpy.asarray(proposals.depth), config, sweep=config.approach_sweep,
-                                         bin_size=config.free_space_bin, tolerance=config.free_space_tolerance))
 
 
 def inputs_from_arrays(arrays: dict[str, np.ndarray]) -> ScorerInputs:
