@@ -53,7 +53,7 @@ def train_grasp(args: argparse.Namespace) -> int:
     from gamma_jax import configs
 
     config = preset(args, "scorer", args.config)
-    train = load_labels(args.labels)
+    train = load_labels(args.labels, args.limit)
     val = load_labels(args.val_labels) if args.val_labels else None
 
     def progress(epoch, metrics):
@@ -64,7 +64,7 @@ def train_grasp(args: argparse.Namespace) -> int:
                                    val_labels=None if val is None else val["success"].astype(np.float32),
                                    progress_fn=progress)
     record = {"command": _command(), "config": configs.to_dict(config), "labels": args.labels,
-              "val_labels": args.val_labels, "train_trials": int(len(train["success"])),
+              "label_limit": args.limit, "train_objects": int(len(np.unique(train["object"]))), "val_labels": args.val_labels, "train_trials": int(len(train["success"])),
               "train_success_rate": float(np.mean(train["success"])), "history": history, "commit": git_commit(),
               "device": device_description(), "backbone": "frozen (features of the shipped articulation network)"}
     save_scorer(args.out, config, params, record)
@@ -212,6 +212,7 @@ def register(sub) -> None:
     add_preset(train, "scorer", "cpu", what="scorer widths and schedule")
     add_overrides(train, ("scorer",))
     train.add_argument("--labels", required=True, help="folder of `data grasp` shards")
+    train.add_argument("--limit", type=int, default=None, help="train on the first N shards (objects) only")
     train.add_argument("--val-labels", default=None)
     train.add_argument("--out", required=True)
     train.set_defaults(func=train_grasp)

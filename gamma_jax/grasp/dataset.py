@@ -176,9 +176,12 @@ def read_labels(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return arrays
 
 
-def load_labels(folder: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Every non-empty shard of `folder` concatenated (with an `object` index per trial)."""
-    shards = sorted(Path(folder).glob("labels_*.npz"))
+def load_labels(folder: str | os.PathLike, limit: int | None = None) -> dict[str, np.ndarray]:
+    """Every non-empty shard of `folder` (the first `limit` by object index) concatenated, with an `object` index
+    per trial."""
+    if limit is not None and limit <= 0:
+        raise ValueError(f"{folder}: limit must be a positive number of shards, got {limit}")
+    shards = sorted(Path(folder).glob("labels_*.npz"))[:limit]
     tables = [read_labels(path) for path in shards]
     tables = [(i, t) for i, t in enumerate(tables) if "success" in t]
     if not tables:
