@@ -6,7 +6,7 @@
     python experiments/scorer_data_curve.py --labels LABELS/train --val-labels LABELS/validation \
         --objects 12 24 48 96 144 --epochs 25 --seeds 0 1 2 --out experiments/results/scorer_data_curve
 
-For each (training objects K, epochs E, seed): the scorer preset (`--config`, default gpu) trained on the first K
+For each (training objects K, epochs E, weight decay, seed): the scorer preset (`--config`, default gpu) trained on the first K
 training shards, scored on every validation trial: ROC AUC, and per (cloud, part) the success of the top-scoring
 proposal against a random one (`eval.grasp.group_metrics`, the grasp benchmark's metrics). Validation objects only
 choose; the test splits are never touched. Writes curve.json, curve.md and curve.png.
@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -42,16 +43,16 @@ def run(args) -> dict:
     for count in args.objects:
         train = load_labels(args.labels, count)
         objects = int(len(np.unique(train["object"])))
-        for epochs in args.epochs:
-            for seed in args.seeds:
-                config = dataclasses.replace(base, epochs=epochs, seed=seed)
-                params, history = train_scorer(config, inputs_from_arrays(train), train["success"].astype(np.float32))
-                scores = np.asarray(score(config, params, val_inputs))
-                metrics = group_metrics(scores, val_success, groups(val))
-                rows.append({"objects": objects, "shards": count, "epochs": epochs, "seed": seed,
-                             "train_trials": int(len(train["success"])), "final_loss": history[-1]["loss"],
-                             "saturated": float(np.mean(scores > 0.999)), **metrics})
-                print(json.dumps(rows[-1]), flush=True)
+        decays = args.weight_decay or [base.weight_decay]
+        for epochs, decay, seed in itertools.product(args.epochs, decays, args.seeds):
+            config = dataclasses.replace(base, epochs=epochs, weight_decay=decay, seed=seed)
+            params, history = train_scorer(config, inputs_from_arrays(train), train["success"].astype(np.float32))
+            scores = np.asarray(score(config, params, val_inputs))
+            metrics = group_metrics(scores, val_success, groups(val))
+            rows.append({"objects": objects, "shards": count, "epochs": epochs, "weight_decay": decay, "seed": seed,
+                         "train_trials": int(len(train["success"])), "final_loss": history[-1]["loss"],
+                         "saturated": float(np.mean(scores > 0.999)), **metrics})
+            print(json.dumps(rows[-1]), flush=True)
     return {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
             "command": "python " + " ".join(["experiments/scorer_data_curve.py", *sys.argv[1:]]),
             "config": configs.to_dict(base), "labels": args.labels, "val_labels": args.val_labels,
@@ -61,11 +62,11 @@ def run(args) -> dict:
 def summary(report: dict) -> list[dict]:
     """Mean and spread over seeds of each (objects, epochs)."""
     out = []
-    keys = sorted({(r["objects"], r["epochs"]) for r in report["rows"]})
-    for objects, epochs in keys:
-        rows = [r for r in report["rows"] if (r["objects"], r["epochs"]) == (objects, epochs)]
+    key = lambda r: (r["objects"], r["epochs"], r["weight_decay"])  # noqa: E731
+    for objects, epochs, decay in sorted({key(r) for r in report["rows"]}):
+        rows = [r for r in report["rows"] if key(r) == (objects, epochs, decay)]
         pick = lambda name: np.array([r[name] for r in rows], float)  # noqa: E731
-        out.append({"objects": objects, "epochs": epochs, "seeds": len(rows), "train_trials": rows[0]["train_trials"],
+        out.append({"objects": objects, "epochs": epochs, "weight_decay": decay, "seeds": len(rows), "train_trials": rows[0]["train_trials"],
                     "roc_auc": float(pick("roc_auc").mean()), "roc_auc_std": float(pick("roc_auc").std()),
                     "top1": float(pick("top1_success").mean()), "top1_std": float(pick("top1_success").std()),
                     "random": rows[0]["random_success"], "saturated": float(pick("saturated").mean())})
@@ -85,19 +86,21 @@ def write(report: dict, out: Path) -> None:
              f"`{report['command']}`", "",
              f"Validation: {report['val_objects']} objects, {report['val_trials']} trials; random proposal "
              f"{report['summary'][0]['random']:.1f} % per (cloud, part). Mean +- std over seeds.", "",
-             "| train objects | trials | epochs | seeds | val ROC AUC | val top-1 % | scores > 0.999 |",
-             "|---|---|---|---|---|---|---|"]
+             "| train objects | trials | epochs | weight decay | seeds | val ROC AUC | val top-1 % | scores > 0.999 |",
+             "|---|---|---|---|---|---|---|---|"]
     for s in report["summary"]:
-        lines.append(f"| {s['objects']} | {s['train_trials']} | {s['epochs']} | {s['seeds']} | "
+        lines.append(f"| {s['objects']} | {s['train_trials']} | {s['epochs']} | {s['weight_decay']:g} | {s['seeds']} | "
                      f"{s['roc_auc']:.3f} +- {s['roc_auc_std']:.3f} | {s['top1']:.1f} +- {s['top1_std']:.1f} | "
                      f"{100 * s['saturated']:.0f} % |")
     (out / "curve.md").write_text("\n".join(lines) + "\n")
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.5))
-    for epochs in sorted({s["epochs"] for s in report["summary"]}):
-        rows = [s for s in report["summary"] if s["epochs"] == epochs]
+    for epochs, decay in sorted({(s["epochs"], s["weight_decay"]) for s in report["summary"]}):
+        rows = [s for s in report["summary"] if (s["epochs"], s["weight_decay"]) == (epochs, decay)]
+        if len(rows) < 2:
+            continue
         x = [s["objects"] for s in rows]
         left.errorbar(x, [s["roc_auc"] for s in rows], [s["roc_auc_std"] for s in rows], marker="o",
-                      label=f"{epochs} epochs", capsize=3)
+                      label=f"{epochs} epochs, decay {decay:g}", capsize=3)
         right.errorbar(x, [s["top1"] for s in rows], [s["top1_std"] for s in rows], marker="o", capsize=3)
     right.axhline(report["summary"][0]["random"], color="grey", ls="--", label="random proposal")
     for axis, name in ((left, "validation ROC AUC"), (right, "validation top-1 success %")):
@@ -118,6 +121,7 @@ def main() -> None:
     parser.add_argument("--config", default="gpu", choices=configs.names("scorer"))
     parser.add_argument("--objects", type=int, nargs="+", default=[12, 24, 48, 96, 144])
     parser.add_argument("--epochs", type=int, nargs="+", default=[25])
+    parser.add_argument("--weight-decay", type=float, nargs="+", default=None, help="(default: the preset's)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
