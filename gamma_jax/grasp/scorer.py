@@ -60,7 +60,8 @@ class ScorerConfig:
     def gpu(cls) -> "ScorerConfig":
         # 25 epochs: at 80 the scores saturate (46 % of validation scores > 0.999, ~11 proposals of a part tied at
         # the top, so top-1 is arbitrary among them); 25 keeps them apart: validation top-1 86.0 vs 84.9 %, ROC AUC
-        # 0.749 vs 0.740 (48 + 16 objects, affordance_gpu's README)
+        # 0.749 vs 0.740 (48 + 16 objects); on 144 objects 25 vs 50 epochs: 0.800 vs 0.777, and weight decay up to
+        # 1.0 changes nothing (experiments/results/scorer_data_curve/, scorer_regularisation/)
         return cls(epochs=25, batch_size=512, local_width=64)
 
 
