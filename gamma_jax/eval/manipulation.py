@@ -173,7 +173,7 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
     "prepare_s": perception + grasp choice, "execute_s": the batched execution with its refits}."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}: expected one of {VARIANTS}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed)  # draws the trials only: every variant runs the same ones
     scene, model = gscene.scene, gscene.model
     adr = model.jnt_qposadr[scene.part_joints]
     prepared, absent = [], []
@@ -186,8 +186,11 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
                 absent.append(task.name)
                 break
             key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
+            # the trial's own stream for its random choices (no-affordance's proposal): drawing them from `rng`
+            # would shift every later trial's draw in that variant alone
+            choice_rng = np.random.default_rng([seed % 2**63, 100 * t + trial])
             prepared.append((setup, prepare_trial(task, setup, gscene, predictor, scorer, render_config, key,
-                                                  variant, config, rng, infer_config)))
+                                                  variant, config, choice_rng, infer_config)))
     runnable = [(s, r) for s, r in prepared if not r["failure"]]
     prepared_at = time.perf_counter()
     done = execute_prepared(gscene, engine, runnable, variant, config, diagonal)
