@@ -49,6 +49,10 @@ def flags(record: dict) -> list[str]:
 
 
 def short_commit(commit: str) -> str:
+    """The first word, a full sha shortened to 7; a comma-separated list (a table made from records of several
+    commits) shortened item by item."""
+    if "," in commit:
+        return ", ".join(short_commit(part.strip()) for part in commit.split(",") if part.strip())
     head = commit.split()[0] if commit else "?"
     sha, plus, rest = head.partition("+")
     return (sha[:7] if re.fullmatch(r"[0-9a-f]{8,40}", sha) else sha) + plus + rest

@@ -80,3 +80,11 @@ def test_rows_read_their_numbers_from_the_record(gen):
     what, files, headline = gen.r_latency(lambda rel: record, "latency_h100", "one H100")
     assert files == ["experiments/results/latency_h100/latency.json"]
     assert headline.startswith("12.3 ms median, p90 20.0 (network 3.0, clustering + voting 9.0")
+
+
+def test_short_commit_shortens_every_commit_of_a_list(gen):
+    a, b = "37cd067e04c8b7cb085f698ad2f63040a673cd28", "7a28d616fe446667d76338e12f43b12cc0baec6c"
+    assert gen.short_commit(a) == "37cd067"
+    assert gen.short_commit(f"{a}, {b}") == "37cd067, 7a28d61"
+    assert gen.short_commit(f"{a}+dirty") == "37cd067+dirty"
+    assert gen.short_commit("") == "?"
