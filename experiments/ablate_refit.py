@@ -26,6 +26,8 @@ Variants (the refit settings named explicitly, so a name means the same settings
   `-type10`: a type change costs 10 mm instead of 5; `-free`: the given type also fitted from the data alone
   (`prior_free_start`); `-decay8`: the prior's weight falling as 1/n past 8 points (`prior_reference_points`).
   `refit-map-origin-type10-free-decay8` is the shipped setting (2026-12-16).
+- `refit-slow`, `refit-depth0`, `refit-slow-depth0`: the shipped refit with the hand at half speed (0.06 units/s),
+  push fingertips aimed at the contact point (`push_depth` 0), or both: execution settings against push overshoot.
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -64,7 +66,11 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             # + the fit from the data alone (prior_free_start); + the weight falling as 1/n past 8 points (shipped)
             "refit-map-origin-type10-free": (dict(MAP_ORIGIN, prior_type_cost=0.01, prior_free_start=True), {}),
             "refit-map-origin-type10-free-decay8": (dict(MAP_ORIGIN, prior_type_cost=0.01, prior_free_start=True,
-                                                         prior_reference_points=8), {})}
+                                                         prior_reference_points=8), {}),
+            # execution, not the refit: pushes overshoot their goal (Table II, session 10); half the hand's speed,
+            # fingertips aimed at the contact point rather than 1 cm past it, and both
+            "refit-slow": ({}, dict(speed=0.06)), "refit-depth0": ({}, dict(push_depth=0.0)),
+            "refit-slow-depth0": ({}, dict(speed=0.06, push_depth=0.0))}
 
 
 def variant_config(name, config):
@@ -89,7 +95,8 @@ def prepare_object(gscene, predictor, scorer, render, tasks, config, seed, diago
             if setup is None:
                 break
             key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
-            record = prepare_trial(task, setup, gscene, predictor, scorer, render, key, "full", config, rng)
+            choice_rng = np.random.default_rng([seed % 2**63, 100 * t + trial])  # as run_object
+            record = prepare_trial(task, setup, gscene, predictor, scorer, render, key, "full", config, choice_rng)
             if not record["failure"]:
                 prepared.append((setup, record))
     return prepared
