@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gamma_jax.grasp.dataset import load_labels
+from gamma_jax.grasp.dataset import load_labels, part_groups
 from gamma_jax.provenance import device_description, git_commit
 
 BINS = (0.0, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0001)
@@ -28,7 +28,7 @@ THRESHOLDS = (0.05, 0.1, 0.2, 0.35, 0.5, 1.0)
 
 def summarise(labels: dict) -> dict:
     occlusion, success = labels["palm_occlusion"], labels["success"].astype(bool)
-    group = labels["object"] * 1_000_000 + labels["cloud"] * 1000 + labels["part"]  # one (cloud, part) pair
+    group = part_groups(labels)
     bins = []
     for lo, hi in zip(BINS[:-1], BINS[1:]):
         inside = (occlusion >= lo) & (occlusion < hi)

@@ -45,7 +45,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from gamma_jax.eval.manipulation import axis_error_deg, execute_prepared, origin_error, prepare_trial
+from gamma_jax.eval.manipulation import (axis_error_deg, choice_stream, execute_prepared, origin_error,
+                                        prepare_trial)
 from gamma_jax.manip.tasks import TASKS, TrialSetup, outcome, parse_tasks, sample_trial
 
 PAPER = dict(prior_axis_weight=0.0, prior_origin_weight=0.0, prior_type_cost=0.0, holdout_fraction=0.0)
@@ -95,8 +96,8 @@ def prepare_object(gscene, predictor, scorer, render, tasks, config, seed, diago
             if setup is None:
                 break
             key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
-            choice_rng = np.random.default_rng([seed % 2**63, 100 * t + trial])  # as run_object
-            record = prepare_trial(task, setup, gscene, predictor, scorer, render, key, "full", config, choice_rng)
+            record = prepare_trial(task, setup, gscene, predictor, scorer, render, key, "full", config,
+                                   choice_stream(seed, t, trial))
             if not record["failure"]:
                 prepared.append((setup, record))
     return prepared

@@ -26,13 +26,9 @@ import numpy as np
 
 from gamma_jax import configs
 from gamma_jax.eval.grasp import group_metrics
-from gamma_jax.grasp.dataset import inputs_from_arrays, load_labels
+from gamma_jax.grasp.dataset import inputs_from_arrays, load_labels, part_groups
 from gamma_jax.grasp.scorer import score, train_scorer
 from gamma_jax.provenance import device_description, git_commit
-
-
-def groups(labels: dict) -> np.ndarray:
-    return labels["object"] * 1_000_000 + labels["cloud"] * 1000 + labels["part"]  # one (cloud, part) pair
 
 
 def run(args) -> dict:
@@ -48,7 +44,7 @@ def run(args) -> dict:
             config = dataclasses.replace(base, epochs=epochs, weight_decay=decay, seed=seed)
             params, history = train_scorer(config, inputs_from_arrays(train), train["success"].astype(np.float32))
             scores = np.asarray(score(config, params, val_inputs))
-            metrics = group_metrics(scores, val_success, groups(val))
+            metrics = group_metrics(scores, val_success, part_groups(val))
             rows.append({"objects": objects, "shards": count, "epochs": epochs, "weight_decay": decay, "seed": seed,
                          "train_trials": int(len(train["success"])), "final_loss": history[-1]["loss"],
                          "saturated": float(np.mean(scores > 0.999)), **metrics})
@@ -108,8 +104,9 @@ def write(report: dict, out: Path) -> None:
         axis.set_xlabel("training objects")
         axis.set_ylabel(name)
         axis.grid(alpha=0.3)
-    left.legend()
-    right.legend()
+    for axis in (left, right):
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend()
     figure.tight_layout()
     figure.savefig(out / "curve.png", dpi=120)
 

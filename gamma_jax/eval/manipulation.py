@@ -167,6 +167,12 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
     return PreparedTrial(record, arrays, estimate, part, proposals, scores, index)
 
 
+def choice_stream(seed: int, task_index: int, trial: int) -> np.random.Generator:
+    """The trial's own generator for its random choices (no-affordance's proposal). Drawing them from the
+    generator that draws the trials would shift every later trial's draw in that variant alone."""
+    return np.random.default_rng([int(seed) % 2**63, 100 * task_index + trial])
+
+
 def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, tasks, variant: str,
                config: ManipBenchConfig, seed: int, diagonal: float, category: str, infer_config=None) -> dict:
     """Every trial of every task on one object: {"trials": [records], "absent": [task names], "steps": int,
@@ -186,11 +192,8 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
                 absent.append(task.name)
                 break
             key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
-            # the trial's own stream for its random choices (no-affordance's proposal): drawing them from `rng`
-            # would shift every later trial's draw in that variant alone
-            choice_rng = np.random.default_rng([seed % 2**63, 100 * t + trial])
             prepared.append((setup, prepare_trial(task, setup, gscene, predictor, scorer, render_config, key,
-                                                  variant, config, choice_rng, infer_config)))
+                                                  variant, config, choice_stream(seed, t, trial), infer_config)))
     runnable = [(s, r) for s, r in prepared if not r["failure"]]
     prepared_at = time.perf_counter()
     done = execute_prepared(gscene, engine, runnable, variant, config, diagonal)

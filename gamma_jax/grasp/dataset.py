@@ -193,6 +193,11 @@ def load_labels(folder: str | os.PathLike, limit: int | None = None) -> dict[str
     return out
 
 
+def part_groups(labels: dict[str, np.ndarray]) -> np.ndarray:
+    """One id per (object, cloud, part) of loaded labels: the proposals of one part seen in one cloud."""
+    return labels["object"] * 1_000_000 + labels["cloud"] * 1000 + labels["part"]
+
+
 def generate_labels(data_config, split: str, out_dir: str | os.PathLike, config: GraspDataConfig, predictor, *,
                     engine_name: str = "native", limit: int | None = None, cache_dir=None,
                     progress: bool = True, shard: tuple[int, int] = (0, 1)) -> dict:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gamma_jax.cli import main
-from gamma_jax.grasp.dataset import FIELDS, inputs_from_arrays, load_labels, read_labels, write_labels
+from gamma_jax.grasp.dataset import FIELDS, inputs_from_arrays, load_labels, part_groups, read_labels, write_labels
 from gamma_jax.grasp.features import example_inputs
 from gamma_jax.grasp.scorer import load_scorer
 
@@ -87,3 +87,9 @@ def test_train_grasp_cli_learns_from_shards(tmp_path, capsys):
     config, params = load_scorer(out, example_inputs(GLOBAL_WIDTH, PART_WIDTH))
     assert config.epochs == 30 and params
     capsys.readouterr()
+
+
+def test_part_groups_separate_objects_clouds_and_parts():
+    labels = {"object": np.array([0, 0, 0, 1]), "cloud": np.array([0, 0, 1, 0]), "part": np.array([2, 2, 2, 2])}
+    groups = part_groups(labels)
+    assert groups[0] == groups[1] and len(set(groups.tolist())) == 3
