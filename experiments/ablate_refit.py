@@ -28,6 +28,7 @@ Variants (the refit settings named explicitly, so a name means the same settings
   `refit-map-origin-type10-free-decay8` is the shipped setting (2026-12-16).
 - `refit-slow`, `refit-depth0`, `refit-slow-depth0`: the shipped refit with the hand at half speed (0.06 units/s),
   push fingertips aimed at the contact point (`push_depth` 0), or both: execution settings against push overshoot.
+  `push_depth` 0 is the default since session 11; `refit-depth1cm` is the old default (1 cm past the contact).
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -71,7 +72,9 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             # execution, not the refit: pushes overshoot their goal (Table II, session 10); half the hand's speed,
             # fingertips aimed at the contact point rather than 1 cm past it, and both
             "refit-slow": ({}, dict(speed=0.06)), "refit-depth0": ({}, dict(push_depth=0.0)),
-            "refit-slow-depth0": ({}, dict(speed=0.06, push_depth=0.0))}
+            "refit-slow-depth0": ({}, dict(speed=0.06, push_depth=0.0)),
+            # the default before session 11 (1 cm past the contact): reproduces the session-10 `refit` records
+            "refit-depth1cm": ({}, dict(push_depth=0.01))}
 
 
 def variant_config(name, config):

@@ -39,7 +39,9 @@ class ExecuteConfig:
     horizon: int = 8  # H: waypoints executed a segment; a plan holds L = H x (segments left) of them
     speed: float = 0.12  # grasp-point speed along the plan (units/s)
     min_segment_s: float = 0.3
-    push_depth: float = 0.01  # fingertips aim this far past the contact point (keeps the push in contact)
+    # Fingertips aim this far past the contact point. 0: a deeper aim keeps pressing past the goal once the part
+    # stops following the arc, and measured push-door success fell (experiments/results/ablate_push/, 68 -> 76 %).
+    push_depth: float = 0.0
     done_tolerance: float = 0.02  # of |goal|: progress under psi this close to the goal ends the trial
     refit: RefitConfig = RefitConfig(num_plan_points=96)
     push_refit_after: int = 1  # pushes refit from this many segments on (a sliding contact's first track is short)
