@@ -189,7 +189,10 @@ def run_variant(name, gscene, engine, prepared, config, diagonal):
                                      "origin": np.round(np.asarray(j.origin[b]), 5).tolist()} for j in done.joints],
                          "start": np.round(start, 5).tolist(),
                          "type_per_refit": [int(j.joint_type[b]) for j in done.joints],
-                         "final_minus_goal": float(done.final_values[b] - setup.goal)})
+                         "final_minus_goal": float(done.final_values[b] - setup.goal),
+                         "start_value": float(setup.start), "goal_value": float(setup.goal),
+                         "value_per_segment": [round(float(v), 4) for v in done.segment_values[b]],
+                         "opening_at_end": round(float(done.opening_at_end[b]), 5)})
     return rows
 
 

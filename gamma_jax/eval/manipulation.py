@@ -228,6 +228,9 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
         first, last = done.joints[0], done.joints[-1]
         record.update(success=result.success, moved=result.moved, normalised_distance=result.normalised_distance,
                       final=float(done.final_values[b]),
+                      value_per_segment=[round(float(v), 4) for v in done.segment_values[b]],
+                      opening_after_contact=float(done.opening_after_contact[b]),
+                      opening_at_end=float(done.opening_at_end[b]),
                       axis_err_before=axis_error_deg(first.axis[b], record["true_axis"]),
                       axis_err_after=axis_error_deg(last.axis[b], record["true_axis"]),
                       origin_err_before=origin_error(first.axis[b], first.origin[b], record["true_axis"],

@@ -73,6 +73,8 @@ class Execution:
     planned_points: list  # S arrays (B, L_s, 3): each segment's plan
     joints: list  # S + 1 JointEstimate batches: the estimate before each segment and after the last refit
     opening_after_contact: np.ndarray  # (B,)
+    opening_at_end: np.ndarray  # (B,) finger pad gap after the last segment (a pull whose gap fell to ~0 lost the part)
+    segment_values: np.ndarray  # (B, S) the target part's joint value at the end of each segment
     control_steps: int  # simulated control steps of the whole batch
     physics_steps: int
 
@@ -146,7 +148,8 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
                                actual_points=cut(done.actual_points), start_points=cut(done.start_points),
                                planned_points=[cut(p) for p in done.planned_points],
                                joints=[jax.tree.map(cut, j) for j in done.joints],
-                               opening_after_contact=cut(done.opening_after_contact))
+                               opening_after_contact=cut(done.opening_after_contact),
+                               opening_at_end=cut(done.opening_at_end), segment_values=cut(done.segment_values))
 
 
 def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
@@ -217,6 +220,7 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
             tcp_path, hand_rot, ref_angles)
         traj = engine(qpos, qvel, np.asarray(ctrl))
         qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
+        opening = np.asarray(traj.opening)[:, -1]
         control_steps += steps
         values.append(np.asarray(traj.part_values)[rows, :, part])
         index = _sample_indices(steps, config.horizon)
@@ -238,7 +242,9 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
             done |= np.abs(goals - progress) <= config.done_tolerance * np.abs(goals)
         history.append(psi)
     part_values = np.concatenate(values, axis=1)
+    segment_values = np.stack([v[:, -1] for v in values[1:]], axis=1)
     return Execution(final_values=part_values[:, -1], part_values=part_values,
                      actual_points=np.concatenate(actual, axis=1), start_points=trial_start, planned_points=planned,
-                     joints=history, opening_after_contact=opening_after_contact, control_steps=control_steps,
+                     joints=history, opening_after_contact=opening_after_contact, opening_at_end=opening,
+                     segment_values=segment_values, control_steps=control_steps,
                      physics_steps=control_steps * gscene.config.control_substeps)

@@ -43,6 +43,10 @@ def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
     assert adaptive.joints[-1].axis.shape == (3, 3) and adaptive.planned_points[0].shape[0] == 3
     np.testing.assert_allclose(adaptive.final_values, adaptive.final_values[0], atol=1e-9)  # independent trials
     assert adaptive.opening_after_contact[0] > 1e-3  # the hand holds the handle
+    assert adaptive.opening_at_end.shape == (3,) and adaptive.opening_at_end[0] > 1e-3  # ... to the end
+    assert adaptive.segment_values.shape == (3, ExecuteConfig().segments)
+    assert adaptive.segment_values[0, -1] == adaptive.final_values[0]
+    assert adaptive.segment_values[0, 0] < adaptive.segment_values[0, -1]  # the door opened segment by segment
     assert outcome(float(adaptive.final_values[0]), setup).success
     assert not outcome(float(open_loop.final_values[0]), setup).success
     assert adaptive.final_values[0] > open_loop.final_values[0] + 0.1
