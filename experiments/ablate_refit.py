@@ -191,6 +191,7 @@ def run_variant(name, gscene, engine, prepared, config, diagonal):
                          "type_per_refit": [int(j.joint_type[b]) for j in done.joints],
                          "final_minus_goal": float(done.final_values[b] - setup.goal),
                          "start_value": float(setup.start), "goal_value": float(setup.goal),
+                         "contact_value": round(float(done.contact_value[b]), 4),
                          "value_per_segment": [round(float(v), 4) for v in done.segment_values[b]],
                          "opening_at_end": round(float(done.opening_at_end[b]), 5)})
     return rows

@@ -228,6 +228,7 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
         first, last = done.joints[0], done.joints[-1]
         record.update(success=result.success, moved=result.moved, normalised_distance=result.normalised_distance,
                       final=float(done.final_values[b]),
+                      contact_value=float(done.contact_value[b]),
                       value_per_segment=[round(float(v), 4) for v in done.segment_values[b]],
                       opening_after_contact=float(done.opening_after_contact[b]),
                       opening_at_end=float(done.opening_at_end[b]),

@@ -75,6 +75,7 @@ class Execution:
     opening_after_contact: np.ndarray  # (B,)
     opening_at_end: np.ndarray  # (B,) finger pad gap after the last segment (a pull whose gap fell to ~0 lost the part)
     segment_values: np.ndarray  # (B, S) the target part's joint value at the end of each segment
+    contact_value: np.ndarray  # (B,) the target part's joint value once in contact, before the first segment
     control_steps: int  # simulated control steps of the whole batch
     physics_steps: int
 
@@ -149,7 +150,8 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
                                planned_points=[cut(p) for p in done.planned_points],
                                joints=[jax.tree.map(cut, j) for j in done.joints],
                                opening_after_contact=cut(done.opening_after_contact),
-                               opening_at_end=cut(done.opening_at_end), segment_values=cut(done.segment_values))
+                               opening_at_end=cut(done.opening_at_end), segment_values=cut(done.segment_values),
+                               contact_value=cut(done.contact_value))
 
 
 def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
@@ -246,5 +248,5 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
     return Execution(final_values=part_values[:, -1], part_values=part_values,
                      actual_points=np.concatenate(actual, axis=1), start_points=trial_start, planned_points=planned,
                      joints=history, opening_after_contact=opening_after_contact, opening_at_end=opening,
-                     segment_values=segment_values, control_steps=control_steps,
+                     segment_values=segment_values, contact_value=values[0][:, -1], control_steps=control_steps,
                      physics_steps=control_steps * gscene.config.control_substeps)

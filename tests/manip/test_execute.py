@@ -47,6 +47,8 @@ def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
     assert adaptive.segment_values.shape == (3, ExecuteConfig().segments)
     assert adaptive.segment_values[0, -1] == adaptive.final_values[0]
     assert adaptive.segment_values[0, 0] < adaptive.segment_values[0, -1]  # the door opened segment by segment
+    assert adaptive.contact_value.shape == (3,) and abs(adaptive.contact_value[0] - START) < 0.05  # closing the
+    # hand on the handle barely moves the door
     assert outcome(float(adaptive.final_values[0]), setup).success
     assert not outcome(float(open_loop.final_values[0]), setup).success
     assert adaptive.final_values[0] > open_loop.final_values[0] + 0.1
