@@ -18,6 +18,7 @@ Everything is in the world frame; lengths in the object's units.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
@@ -45,8 +46,16 @@ class ExecuteConfig:
     done_tolerance: float = 0.02  # of |goal|: progress under psi this close to the goal ends the trial
     refit: RefitConfig = RefitConfig(num_plan_points=96)
     push_refit_after: int = 1  # pushes refit from this many segments on (a sliding contact's first track is short)
+    # Seconds of a push's approach from the pre-contact pose (15 cm back) to the contact; None: the grasps' approach
+    # (`primitives.Timing.approach`, 0.25 s, peaking near 0.9 m/s). A closed hand that meets the part early (a back
+    # push onto a face a panel's thickness nearer than the seen point, a perception error) kicks a door at that
+    # speed and it coasts past the goal; the grasps' timing is unchanged (they wait at the pre-grasp pose instead).
+    push_approach_s: float | None = None
 
     def __post_init__(self):
+        if self.push_approach_s is not None and not (math.isfinite(self.push_approach_s) and self.push_approach_s > 0):
+            raise ValueError(f"ExecuteConfig.push_approach_s must be None or a positive number of seconds, got "
+                             f"{self.push_approach_s!r}")
         if self.horizon < 1 or self.segments < 1 or self.speed <= 0 or self.push_refit_after < 1:
             raise ValueError("ExecuteConfig.horizon and segments must be >= 1, speed > 0 and push_refit_after >= 1")
         if self.refit.num_plan_points < self.segments * self.horizon:
@@ -104,6 +113,21 @@ def push_contact_controls(contact, rotation, gscene: GripperScene, depth: float,
 def push_tcp(contact, rotation, gscene: GripperScene, depth: float):
     """TCP position that puts the closed fingertips `depth` past `contact` along the approach."""
     return jnp.asarray(contact) + (depth - tip_offset(gscene)) * jnp.asarray(rotation)[..., :, 2]
+
+
+def _contact_controls(gscene: GripperScene, positions, rotations, widths, push, config: ExecuteConfig,
+                      timing: primitives.Timing) -> jax.Array:
+    """(B, T, 7) controls that bring each hand into contact: a push's approach at its own pace
+    (`config.push_approach_s`), a grasp's at `timing`'s; the shorter sequence waits at its first pose in front."""
+    push_timing = timing if config.push_approach_s is None else dataclasses.replace(
+        timing, approach=config.push_approach_s)
+    pushes = jax.vmap(lambda p, r: push_contact_controls(p, r, gscene, config.push_depth, push_timing))(
+        positions, rotations)
+    grasps = jax.vmap(lambda p, r, w: primitives.grasp_controls(p, r, w, gscene.config, timing))(
+        positions, rotations, widths)
+    steps = max(pushes.shape[1], grasps.shape[1])
+    wait = lambda c: jnp.concatenate([jnp.repeat(c[:, :1], steps - c.shape[1], axis=1), c], axis=1)  # noqa: E731
+    return jnp.where(jnp.asarray(push)[:, None, None], wait(pushes), wait(grasps))
 
 
 def _sample_indices(steps: int, horizon: int) -> np.ndarray:
@@ -164,9 +188,7 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
     part = np.broadcast_to(np.asarray(part, np.int64), (batch,))
     rows = np.arange(batch)
     depth = config.push_depth
-    contact = jax.vmap(lambda p, r, w, is_push: jnp.where(
-        is_push, push_contact_controls(p, r, gscene, depth, timing),
-        primitives.grasp_controls(p, r, w, gscene.config, timing)))(positions, rotations, np.asarray(widths), push)
+    contact = _contact_controls(gscene, positions, rotations, np.asarray(widths), push, config, timing)
     tcp = np.where(push[:, None], np.asarray(push_tcp(positions, rotations, gscene, depth)), positions)
     start = jax.vmap(lambda p, r, w: primitives.start_qpos(p, r, w, gscene.config, timing))(tcp, rotations,
                                                                                          np.asarray(widths))

@@ -3,16 +3,18 @@ generated door to its goal (the refit pulls the axis onto the true hinge) while 
 estimate falls short; both use the same grasp on the handle and the same budget of segments."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from gamma_jax.kinematics import rodrigues
-from gamma_jax.manip.execute import ExecuteConfig, execute, padded_size, quat_to_matrix
+from gamma_jax.manip.execute import ExecuteConfig, _contact_controls, execute, padded_size, quat_to_matrix
 from gamma_jax.manip.tasks import TASKS, TrialSetup, outcome
 from gamma_jax.manip.types import JointEstimate, stack
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
+from gamma_jax.sim.primitives import Timing
 from gamma_jax.sim.rollout import make_rollout
 from tests.helpers.cabinets import door_object, handle_grasp
 
@@ -70,3 +72,25 @@ def test_quaternions_and_bad_configs():
                                [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
     with pytest.raises(ValueError, match="horizon and segments"):
         ExecuteConfig(horizon=0)
+    with pytest.raises(ValueError, match="push_approach_s"):
+        ExecuteConfig(push_approach_s=0.0)
+
+
+def test_a_slow_push_approach_keeps_the_grasps_pace():
+    """With `push_approach_s` the push's approach is slower and ends at the same contact pose; the grasp in the same
+    batch waits at its pre-grasp pose first, then moves as it did."""
+    gscene = SimpleNamespace(config=GripperConfig.cpu())
+    positions = np.array([[0.3, 0.0, 0.5], [0.3, 0.1, 0.5]])
+    rotations = np.stack([np.eye(3), np.eye(3)])
+    push = np.array([True, False])
+    fast = np.asarray(_contact_controls(gscene, positions, rotations, np.array([0.0, 0.03]), push,
+                                        ExecuteConfig(), Timing()))
+    slow = np.asarray(_contact_controls(gscene, positions, rotations, np.array([0.0, 0.03]), push,
+                                        ExecuteConfig(push_approach_s=1.25), Timing()))
+    extra = slow.shape[1] - fast.shape[1]
+    assert extra == Timing().steps(1.0, gscene.config)
+    np.testing.assert_allclose(slow[1, extra:], fast[1])  # the grasp: the same controls after waiting
+    np.testing.assert_allclose(slow[1, :extra], np.repeat(fast[1, :1], extra, axis=0))
+    np.testing.assert_allclose(slow[0, -1], fast[0, -1])  # the push ends where it did
+    step = lambda c: np.max(np.linalg.norm(np.diff(c[:, :3], axis=0), axis=1))  # noqa: E731
+    assert step(slow[0]) < step(fast[0]) / 4  # ... five times slower
