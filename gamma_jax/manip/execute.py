@@ -51,11 +51,13 @@ class ExecuteConfig:
     # push onto a face a panel's thickness nearer than the seen point, a perception error) kicks a door at that
     # speed and it coasts past the goal; the grasps' timing is unchanged (they wait at the pre-grasp pose instead).
     push_approach_s: float | None = None
+    grasp_approach_s: float | None = None  # the same for a grasp's approach (None: `Timing.approach`, as the labels)
 
     def __post_init__(self):
-        if self.push_approach_s is not None and not (math.isfinite(self.push_approach_s) and self.push_approach_s > 0):
-            raise ValueError(f"ExecuteConfig.push_approach_s must be None or a positive number of seconds, got "
-                             f"{self.push_approach_s!r}")
+        for name in ("push_approach_s", "grasp_approach_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"ExecuteConfig.{name} must be None or a positive number of seconds, got {value!r}")
         if self.horizon < 1 or self.segments < 1 or self.speed <= 0 or self.push_refit_after < 1:
             raise ValueError("ExecuteConfig.horizon and segments must be >= 1, speed > 0 and push_refit_after >= 1")
         if self.refit.num_plan_points < self.segments * self.horizon:
@@ -117,13 +119,13 @@ def push_tcp(contact, rotation, gscene: GripperScene, depth: float):
 
 def _contact_controls(gscene: GripperScene, positions, rotations, widths, push, config: ExecuteConfig,
                       timing: primitives.Timing) -> jax.Array:
-    """(B, T, 7) controls that bring each hand into contact: a push's approach at its own pace
-    (`config.push_approach_s`), a grasp's at `timing`'s; the shorter sequence waits at its first pose in front."""
-    push_timing = timing if config.push_approach_s is None else dataclasses.replace(
-        timing, approach=config.push_approach_s)
+    """(B, T, 7) controls that bring each hand into contact: a push's approach at `config.push_approach_s`, a
+    grasp's at `config.grasp_approach_s` (None: `timing`'s); the shorter sequence waits at its first pose in front."""
+    pace = lambda seconds: timing if seconds is None else dataclasses.replace(timing, approach=seconds)  # noqa: E731
+    push_timing, grasp_timing = pace(config.push_approach_s), pace(config.grasp_approach_s)
     pushes = jax.vmap(lambda p, r: push_contact_controls(p, r, gscene, config.push_depth, push_timing))(
         positions, rotations)
-    grasps = jax.vmap(lambda p, r, w: primitives.grasp_controls(p, r, w, gscene.config, timing))(
+    grasps = jax.vmap(lambda p, r, w: primitives.grasp_controls(p, r, w, gscene.config, grasp_timing))(
         positions, rotations, widths)
     steps = max(pushes.shape[1], grasps.shape[1])
     wait = lambda c: jnp.concatenate([jnp.repeat(c[:, :1], steps - c.shape[1], axis=1), c], axis=1)  # noqa: E731

@@ -74,6 +74,8 @@ def test_quaternions_and_bad_configs():
         ExecuteConfig(horizon=0)
     with pytest.raises(ValueError, match="push_approach_s"):
         ExecuteConfig(push_approach_s=0.0)
+    with pytest.raises(ValueError, match="grasp_approach_s"):
+        ExecuteConfig(grasp_approach_s=float("nan"))
 
 
 def test_a_slow_push_approach_keeps_the_grasps_pace():
@@ -94,3 +96,7 @@ def test_a_slow_push_approach_keeps_the_grasps_pace():
     np.testing.assert_allclose(slow[0, -1], fast[0, -1])  # the push ends where it did
     step = lambda c: np.max(np.linalg.norm(np.diff(c[:, :3], axis=0), axis=1))  # noqa: E731
     assert step(slow[0]) < step(fast[0]) / 4  # ... five times slower
+    both = np.asarray(_contact_controls(gscene, positions, rotations, np.array([0.0, 0.03]), push,
+                                        ExecuteConfig(push_approach_s=1.25, grasp_approach_s=1.25), Timing()))
+    assert both.shape == slow.shape and step(both[1]) < step(fast[1]) / 4  # a slow grasp approach too
+    np.testing.assert_allclose(both[1, -1], fast[1, -1])
