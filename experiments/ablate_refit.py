@@ -31,6 +31,8 @@ Variants (the refit settings named explicitly, so a name means the same settings
   `push_depth` 0 is the default since session 11; `refit-depth1cm` is the old default (1 cm past the contact).
 - `refit-push-approach1.25`, `-2.5`: a push's approach from 15 cm back takes 1.25 / 2.5 s instead of the grasps'
   0.25 s (`ExecuteConfig.push_approach_s`); `refit-grasp-approach1.25` the same for grasps (`grasp_approach_s`).
+- `refit-back-standoff2cm` (+ `refit-push-approach1.25-`): back pushes' fingertips stop 2 cm short of the seen
+  point (`back_push_standoff`: the hidden face they meet is a panel's thickness nearer).
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -80,7 +82,10 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             # a push's approach slowed from 0.25 s to 1.25 / 2.5 s over the last 15 cm (doors kicked at contact)
             "refit-push-approach1.25": ({}, dict(push_approach_s=1.25)),
             "refit-push-approach2.5": ({}, dict(push_approach_s=2.5)),
-            "refit-grasp-approach1.25": ({}, dict(grasp_approach_s=1.25))}
+            "refit-grasp-approach1.25": ({}, dict(grasp_approach_s=1.25)),
+            # back pushes stop short of the seen point by a panel's thickness (the hidden face is nearer)
+            "refit-back-standoff2cm": ({}, dict(back_push_standoff=0.02)),
+            "refit-push-approach1.25-back-standoff2cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.02))}
 
 
 def variant_config(name, config):

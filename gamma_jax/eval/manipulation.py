@@ -163,8 +163,16 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
     record = {**record, "failure": "", "object_qpos": setup.object_qpos, "joint_type": int(part.joint_type),
               "axis": axis_w, "origin": origin_w, "position": position, "rotation": rotation,
               "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
+              "back_push": bool(not task.needs_grasp and approaches_from_behind(rotation, position, position_w)),
               "score": None if scores is None else float(np.asarray(scores)[index])}
     return PreparedTrial(record, arrays, estimate, part, proposals, scores, index)
+
+
+def approaches_from_behind(rotation, position, camera_position) -> bool:
+    """Whether a hand at `rotation` (its approach the third column) moving onto `position` travels toward the camera:
+    a push onto the seen surface's hidden side (world frame)."""
+    approach = np.asarray(rotation, np.float64)[:, 2]
+    return float(approach @ (np.asarray(camera_position, np.float64) - np.asarray(position, np.float64))) > 0.0
 
 
 def choice_stream(seed: int, task_index: int, trial: int) -> np.random.Generator:
@@ -222,7 +230,8 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
                    np.stack([r["position"] for _, r in runnable]), np.stack([r["rotation"] for _, r in runnable]),
                    np.array([r["width"] for _, r in runnable]), np.array([r["push"] for _, r in runnable]),
                    np.array([r["goal_psi"] for _, r in runnable]), config.execute,
-                   adaptive=variant in ("full", "no-affordance"))
+                   adaptive=variant in ("full", "no-affordance"),
+                   back_push=np.array([bool(r.get("back_push", False)) for _, r in runnable]))
     for b, (setup, record) in enumerate(runnable):
         result = outcome(float(done.final_values[b]), setup)
         first, last = done.joints[0], done.joints[-1]

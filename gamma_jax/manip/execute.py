@@ -52,8 +52,13 @@ class ExecuteConfig:
     # speed and it coasts past the goal; the grasps' timing is unchanged (they wait at the pre-grasp pose instead).
     push_approach_s: float | None = None
     grasp_approach_s: float | None = None  # the same for a grasp's approach (None: `Timing.approach`, as the labels)
+    # A back push (approaching the seen surface from behind, `ProposalConfig.back_push_fraction`) meets the panel's
+    # hidden face, a thickness nearer than the seen point: its fingertips stop this much short of the seen point.
+    back_push_standoff: float = 0.0
 
     def __post_init__(self):
+        if not (math.isfinite(self.back_push_standoff) and 0.0 <= self.back_push_standoff < 0.2):
+            raise ValueError(f"ExecuteConfig.back_push_standoff must lie in [0, 0.2), got {self.back_push_standoff!r}")
         for name in ("push_approach_s", "grasp_approach_s"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -117,14 +122,23 @@ def push_tcp(contact, rotation, gscene: GripperScene, depth: float):
     return jnp.asarray(contact) + (depth - tip_offset(gscene)) * jnp.asarray(rotation)[..., :, 2]
 
 
+def push_depths(push: np.ndarray, back_push, config: ExecuteConfig) -> np.ndarray:
+    """(B,) how far past its contact point each push's fingertips aim (`push_depth`, less `back_push_standoff`
+    for back pushes); `back_push` (B,) bool or None (no back pushes)."""
+    back = np.zeros(len(push), bool) if back_push is None else np.asarray(back_push, bool)
+    return np.where(back, config.push_depth - config.back_push_standoff, config.push_depth)
+
+
 def _contact_controls(gscene: GripperScene, positions, rotations, widths, push, config: ExecuteConfig,
-                      timing: primitives.Timing) -> jax.Array:
+                      timing: primitives.Timing, depths=None) -> jax.Array:
     """(B, T, 7) controls that bring each hand into contact: a push's approach at `config.push_approach_s`, a
-    grasp's at `config.grasp_approach_s` (None: `timing`'s); the shorter sequence waits at its first pose in front."""
+    grasp's at `config.grasp_approach_s` (None: `timing`'s); the shorter sequence waits at its first pose in front.
+    `depths` (B,): each push's aim past its contact (default `config.push_depth`)."""
     pace = lambda seconds: timing if seconds is None else dataclasses.replace(timing, approach=seconds)  # noqa: E731
     push_timing, grasp_timing = pace(config.push_approach_s), pace(config.grasp_approach_s)
-    pushes = jax.vmap(lambda p, r: push_contact_controls(p, r, gscene, config.push_depth, push_timing))(
-        positions, rotations)
+    depths = np.full(len(push), config.push_depth) if depths is None else np.asarray(depths, np.float64)
+    pushes = jax.vmap(lambda p, r, d: push_contact_controls(p, r, gscene, d, push_timing))(
+        positions, rotations, depths)
     grasps = jax.vmap(lambda p, r, w: primitives.grasp_controls(p, r, w, gscene.config, grasp_timing))(
         positions, rotations, widths)
     steps = max(pushes.shape[1], grasps.shape[1])
@@ -148,20 +162,21 @@ def padded_size(batch: int) -> int:
 def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
             positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
             goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
-            timing: primitives.Timing = primitives.Timing()) -> Execution:
+            timing: primitives.Timing = primitives.Timing(), back_push=None) -> Execution:
     """Run B trials of movable part `part` (an index, or (B,) indices: scene.part_links order) from `object_qpos`
     (B, nq).
 
     `joints`: the batch's initial psi (world frame); `positions`/`rotations`/`widths`: the chosen grasp (grasp
     centre, or contact point for push) per trial; `push` (B,) bool; `goals` (B,) the goal displacement under psi
-    (positive opens). Returns the Execution record. The batch is padded to `padded_size(B)` with copies of its last
+    (positive opens); `back_push` (B,) bool marks pushes that approach the seen surface from behind (None: none).
+    Returns the Execution record. The batch is padded to `padded_size(B)` with copies of its last
     trial (trials are independent), and the padding dropped from the record.
     """
     batch = len(np.atleast_2d(positions))
     size = padded_size(batch)
     if size == batch:
         return _execute(gscene, engine, object_qpos, part, joints, positions, rotations, widths, push, goals, config,
-                        adaptive=adaptive, timing=timing)
+                        adaptive=adaptive, timing=timing, back_push=back_push)
 
     def pad(x):
         x = np.asarray(x)
@@ -169,7 +184,8 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
 
     part = np.broadcast_to(np.asarray(part, np.int64), (batch,))
     done = _execute(gscene, engine, pad(object_qpos), pad(part), jax.tree.map(pad, joints), pad(positions),
-                    pad(rotations), pad(widths), pad(push), pad(goals), config, adaptive=adaptive, timing=timing)
+                    pad(rotations), pad(widths), pad(push), pad(goals), config, adaptive=adaptive, timing=timing,
+                    back_push=None if back_push is None else pad(back_push))
     cut = lambda x: np.asarray(x)[:batch]  # noqa: E731
     return dataclasses.replace(done, final_values=cut(done.final_values), part_values=cut(done.part_values),
                                actual_points=cut(done.actual_points), start_points=cut(done.start_points),
@@ -183,15 +199,15 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
 def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
              positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
              goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
-             timing: primitives.Timing = primitives.Timing()) -> Execution:
+             timing: primitives.Timing = primitives.Timing(), back_push=None) -> Execution:
     positions, rotations = np.asarray(positions, np.float64), np.asarray(rotations, np.float64)
     push = np.asarray(push, bool)
     batch = len(positions)
     part = np.broadcast_to(np.asarray(part, np.int64), (batch,))
     rows = np.arange(batch)
-    depth = config.push_depth
-    contact = _contact_controls(gscene, positions, rotations, np.asarray(widths), push, config, timing)
-    tcp = np.where(push[:, None], np.asarray(push_tcp(positions, rotations, gscene, depth)), positions)
+    depth = push_depths(push, back_push, config)
+    contact = _contact_controls(gscene, positions, rotations, np.asarray(widths), push, config, timing, depth)
+    tcp = np.where(push[:, None], np.asarray(push_tcp(positions, rotations, gscene, depth[:, None])), positions)
     start = jax.vmap(lambda p, r, w: primitives.start_qpos(p, r, w, gscene.config, timing))(tcp, rotations,
                                                                                          np.asarray(widths))
     start = np.array(start)

@@ -100,3 +100,24 @@ def test_a_slow_push_approach_keeps_the_grasps_pace():
                                         ExecuteConfig(push_approach_s=1.25, grasp_approach_s=1.25), Timing()))
     assert both.shape == slow.shape and step(both[1]) < step(fast[1]) / 4  # a slow grasp approach too
     np.testing.assert_allclose(both[1, -1], fast[1, -1])
+
+
+def test_back_pushes_stop_short_of_the_seen_point():
+    from gamma_jax.eval.manipulation import approaches_from_behind
+    from gamma_jax.manip.execute import push_depths
+
+    config = ExecuteConfig(back_push_standoff=0.02)
+    np.testing.assert_allclose(push_depths(np.array([True, True, False]), np.array([True, False, False]), config),
+                               [-0.02, 0.0, 0.0])
+    np.testing.assert_allclose(push_depths(np.array([True, False]), None, config), [0.0, 0.0])
+    gscene = SimpleNamespace(config=GripperConfig.cpu())
+    positions, rotations = np.array([[0.3, 0.0, 0.5]] * 2), np.stack([np.eye(3)] * 2)
+    push = np.array([True, True])
+    ctrl = np.asarray(_contact_controls(gscene, positions, rotations, np.zeros(2), push, config, Timing(),
+                                        push_depths(push, np.array([True, False]), config)))
+    np.testing.assert_allclose(ctrl[1, -1, :3] - ctrl[0, -1, :3], [0.0, 0.0, 0.02], atol=1e-6)  # 2 cm short (+z)
+    camera = np.array([0.0, 0.0, 2.0])  # the hand approaches along +z, toward this camera: from behind
+    assert approaches_from_behind(np.eye(3), positions[0], camera)
+    assert not approaches_from_behind(np.eye(3), positions[0], -camera)
+    with pytest.raises(ValueError, match="back_push_standoff"):
+        ExecuteConfig(back_push_standoff=-0.01)
