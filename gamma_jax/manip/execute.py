@@ -50,11 +50,13 @@ class ExecuteConfig:
     # (`primitives.Timing.approach`, 0.25 s, peaking near 0.9 m/s). A closed hand that meets the part early (a back
     # push onto a face a panel's thickness nearer than the seen point, a perception error) kicks a door at that
     # speed and it coasts past the goal; the grasps' timing is unchanged (they wait at the pre-grasp pose instead).
-    push_approach_s: float | None = None
+    # 1.25 s with the 2 cm back-push standoff below: validation push-door 76 -> 87 % (6 trials won, none lost of
+    # 54), push-drawer 77 -> 85 % (experiments/results/ablate_push/, session 11).
+    push_approach_s: float | None = 1.25
     grasp_approach_s: float | None = None  # the same for a grasp's approach (None: `Timing.approach`, as the labels)
     # A back push (approaching the seen surface from behind, `ProposalConfig.back_push_fraction`) meets the panel's
     # hidden face, a thickness nearer than the seen point: its fingertips stop this much short of the seen point.
-    back_push_standoff: float = 0.0
+    back_push_standoff: float = 0.02
 
     def __post_init__(self):
         if not (math.isfinite(self.back_push_standoff) and 0.0 <= self.back_push_standoff < 0.2):
@@ -136,14 +138,17 @@ def _contact_controls(gscene: GripperScene, positions, rotations, widths, push, 
     `depths` (B,): each push's aim past its contact (default `config.push_depth`)."""
     pace = lambda seconds: timing if seconds is None else dataclasses.replace(timing, approach=seconds)  # noqa: E731
     push_timing, grasp_timing = pace(config.push_approach_s), pace(config.grasp_approach_s)
+    push = np.asarray(push, bool)
     depths = np.full(len(push), config.push_depth) if depths is None else np.asarray(depths, np.float64)
     pushes = jax.vmap(lambda p, r, d: push_contact_controls(p, r, gscene, d, push_timing))(
         positions, rotations, depths)
     grasps = jax.vmap(lambda p, r, w: primitives.grasp_controls(p, r, w, gscene.config, grasp_timing))(
         positions, rotations, widths)
+    if push.all() or not push.any():  # one kind: no waiting
+        return pushes if push.all() else grasps
     steps = max(pushes.shape[1], grasps.shape[1])
     wait = lambda c: jnp.concatenate([jnp.repeat(c[:, :1], steps - c.shape[1], axis=1), c], axis=1)  # noqa: E731
-    return jnp.where(jnp.asarray(push)[:, None, None], wait(pushes), wait(grasps))
+    return jnp.where(push[:, None, None], wait(pushes), wait(grasps))
 
 
 def _sample_indices(steps: int, horizon: int) -> np.ndarray:

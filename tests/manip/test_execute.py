@@ -86,7 +86,7 @@ def test_a_slow_push_approach_keeps_the_grasps_pace():
     rotations = np.stack([np.eye(3), np.eye(3)])
     push = np.array([True, False])
     fast = np.asarray(_contact_controls(gscene, positions, rotations, np.array([0.0, 0.03]), push,
-                                        ExecuteConfig(), Timing()))
+                                        ExecuteConfig(push_approach_s=None), Timing()))
     slow = np.asarray(_contact_controls(gscene, positions, rotations, np.array([0.0, 0.03]), push,
                                         ExecuteConfig(push_approach_s=1.25), Timing()))
     extra = slow.shape[1] - fast.shape[1]
@@ -100,6 +100,9 @@ def test_a_slow_push_approach_keeps_the_grasps_pace():
                                         ExecuteConfig(push_approach_s=1.25, grasp_approach_s=1.25), Timing()))
     assert both.shape == slow.shape and step(both[1]) < step(fast[1]) / 4  # a slow grasp approach too
     np.testing.assert_allclose(both[1, -1], fast[1, -1])
+    only_grasps = np.asarray(_contact_controls(gscene, positions, rotations, np.array([0.03, 0.03]),
+                                               np.array([False, False]), ExecuteConfig(push_approach_s=1.25), Timing()))
+    assert only_grasps.shape[1] == fast.shape[1]  # no push in the batch: nobody waits
 
 
 def test_back_pushes_stop_short_of_the_seen_point():
