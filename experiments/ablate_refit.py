@@ -33,7 +33,8 @@ Variants (the refit settings named explicitly, so a name means the same settings
   0.25 s (`ExecuteConfig.push_approach_s`); `refit-grasp-approach1.25` the same for grasps (`grasp_approach_s`).
 - `refit-back-standoff2cm` (+ `refit-push-approach1.25-`): back pushes' fingertips stop 2 cm short of the seen
   point (`back_push_standoff`: the hidden face they meet is a panel's thickness nearer). Both are the defaults since
-  session 11 (so `refit` means them from then on); `refit-push-before-s11` is the execution before (0.25 s, 0 cm).
+  session 11 (so `refit` means them from then on); `refit-push-before-s11` is the execution before (0.25 s, 0 cm);
+  `refit-back-standoff3cm`, `-4cm`: the shipped execution with a 3 / 4 cm standoff.
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -87,7 +88,10 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             # back pushes stop short of the seen point by a panel's thickness (the hidden face is nearer)
             "refit-back-standoff2cm": ({}, dict(back_push_standoff=0.02)),
             "refit-push-approach1.25-back-standoff2cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.02)),
-            "refit-push-before-s11": ({}, dict(push_approach_s=None, back_push_standoff=0.0))}
+            "refit-push-before-s11": ({}, dict(push_approach_s=None, back_push_standoff=0.0)),
+            # the shipped push execution with a deeper back-push standoff (safes' doors are 40-80 mm thick)
+            "refit-back-standoff3cm": ({}, dict(back_push_standoff=0.03)),
+            "refit-back-standoff4cm": ({}, dict(back_push_standoff=0.04))}
 
 
 def variant_config(name, config):
