@@ -29,12 +29,12 @@ Variants (the refit settings named explicitly, so a name means the same settings
 - `refit-slow`, `refit-depth0`, `refit-slow-depth0`: the shipped refit with the hand at half speed (0.06 units/s),
   push fingertips aimed at the contact point (`push_depth` 0), or both: execution settings against push overshoot.
   `push_depth` 0 is the default since session 11; `refit-depth1cm` is the old default (1 cm past the contact).
-- `refit-push-approach1.25`, `-2.5`: a push's approach from 15 cm back takes 1.25 / 2.5 s instead of the grasps'
-  0.25 s (`ExecuteConfig.push_approach_s`); `refit-grasp-approach1.25` the same for grasps (`grasp_approach_s`).
-- `refit-back-standoff2cm` (+ `refit-push-approach1.25-`): back pushes' fingertips stop 2 cm short of the seen
-  point (`back_push_standoff`: the hidden face they meet is a panel's thickness nearer). Both are the defaults since
-  session 11 (so `refit` means them from then on); `refit-push-before-s11` is the execution before (0.25 s, 0 cm);
-  `refit-back-standoff3cm`, `-4cm`: the shipped execution with a 3 / 4 cm standoff.
+- push execution, each name fixing both settings: `refit-push-before-s11` (the grasps' 0.25 s approach, no
+  standoff), `refit-push-approach1.25` / `-2.5` (the push's approach from 15 cm back over 1.25 / 2.5 s,
+  `ExecuteConfig.push_approach_s`; no standoff), `refit-back-standoff2cm` (0.25 s; back pushes' fingertips 2 cm short
+  of the seen point, `back_push_standoff`: the hidden face they meet is a panel's thickness nearer),
+  `refit-push-approach1.25-back-standoff2cm` (both: the defaults since session 11, so also `refit`),
+  `refit-back-standoff3cm` / `-4cm` (1.25 s, 3 / 4 cm); `refit-grasp-approach1.25`: a grasp's approach over 1.25 s.
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -81,17 +81,16 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-slow-depth0": ({}, dict(speed=0.06, push_depth=0.0)),
             # the default before session 11 (1 cm past the contact): reproduces the session-10 `refit` records
             "refit-depth1cm": ({}, dict(push_depth=0.01)),
-            # a push's approach slowed from 0.25 s to 1.25 / 2.5 s over the last 15 cm (doors kicked at contact)
-            "refit-push-approach1.25": ({}, dict(push_approach_s=1.25)),
-            "refit-push-approach2.5": ({}, dict(push_approach_s=2.5)),
+            # the push execution named in full, so a name keeps its meaning whatever the defaults: the approach time
+            # from 15 cm back (None: the grasps' 0.25 s) and the back-push standoff
+            "refit-push-approach1.25": ({}, dict(push_approach_s=1.25, back_push_standoff=0.0)),
+            "refit-push-approach2.5": ({}, dict(push_approach_s=2.5, back_push_standoff=0.0)),
             "refit-grasp-approach1.25": ({}, dict(grasp_approach_s=1.25)),
-            # back pushes stop short of the seen point by a panel's thickness (the hidden face is nearer)
-            "refit-back-standoff2cm": ({}, dict(back_push_standoff=0.02)),
+            "refit-back-standoff2cm": ({}, dict(push_approach_s=None, back_push_standoff=0.02)),
             "refit-push-approach1.25-back-standoff2cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.02)),
             "refit-push-before-s11": ({}, dict(push_approach_s=None, back_push_standoff=0.0)),
-            # the shipped push execution with a deeper back-push standoff (safes' doors are 40-80 mm thick)
-            "refit-back-standoff3cm": ({}, dict(back_push_standoff=0.03)),
-            "refit-back-standoff4cm": ({}, dict(back_push_standoff=0.04))}
+            "refit-back-standoff3cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.03)),
+            "refit-back-standoff4cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.04))}
 
 
 def variant_config(name, config):
