@@ -2,7 +2,9 @@
 
 One call runs a batch of trials of one object (one compiled model) on either rollout engine (`sim/rollout.py`):
 1. contact: pull trials close the hand on the grasp (`primitives.grasp_controls`); push trials approach with the
-   hand closed until the fingertips touch the contact point (`push_contact_controls`);
+   hand closed until the fingertips touch the contact point (`push_contact_controls`), over their own approach
+   time (`push_approach_s`; a batch's grasps wait at their pre-grasp pose meanwhile), a back push stopping
+   `back_push_standoff` short of it (`push_depths`);
 2. up to `segments` times: plan from where the grasp point is now to the goal under the current psi
    (`planner.replan`) in L = H x (segments left) equal steps, execute the first H (`primitives.path_controls`, at
    `speed`; so the last segment ends at the goal), record where the grasp point
@@ -10,8 +12,8 @@ One call runs a batch of trials of one object (one compiled model) on either rol
    the latest psi, its MAP prior the first estimate; pushes from segment `push_refit_after` on); a
    trial whose progress under psi has reached its goal holds still;
 3. `no-adaptation` runs the first estimate's whole plan open loop over the same segments (no refit, no replan).
-The "grasp point" of a push is the contact point: the TCP is held `tip_offset - push_depth` behind it along the
-approach axis, and the recorded point is the TCP carried forward by that offset (it turns with the hand).
+The "grasp point" of a push is the contact point: the TCP is held `tip_offset - depth` (`push_depths`) behind it
+along the approach axis, and the recorded point is the TCP carried forward by that offset (it turns with the hand).
 Everything is in the world frame; lengths in the object's units.
 """
 
@@ -51,7 +53,7 @@ class ExecuteConfig:
     # push onto a face a panel's thickness nearer than the seen point, a perception error) kicks a door at that
     # speed and it coasts past the goal; the grasps' timing is unchanged (they wait at the pre-grasp pose instead).
     # 1.25 s with the 2 cm back-push standoff below: validation push-door 76 -> 87 % (6 trials won, none lost of
-    # 54), push-drawer 77 -> 85 % (experiments/results/ablate_push/, session 11).
+    # 54), push-drawer no trial lost (experiments/results/ablate_push/, session 11).
     push_approach_s: float | None = 1.25
     grasp_approach_s: float | None = None  # the same for a grasp's approach (None: `Timing.approach`, as the labels)
     # A back push (approaching the seen surface from behind, `ProposalConfig.back_push_fraction`) meets the panel's
@@ -128,6 +130,8 @@ def push_depths(push: np.ndarray, back_push, config: ExecuteConfig) -> np.ndarra
     """(B,) how far past its contact point each push's fingertips aim (`push_depth`, less `back_push_standoff`
     for back pushes); `back_push` (B,) bool or None (no back pushes)."""
     back = np.zeros(len(push), bool) if back_push is None else np.asarray(back_push, bool)
+    if back.shape != np.shape(push):
+        raise ValueError(f"back_push must be one bool per trial, shape {np.shape(push)}, got {back.shape}")
     return np.where(back, config.push_depth - config.back_push_standoff, config.push_depth)
 
 

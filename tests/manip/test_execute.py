@@ -113,6 +113,8 @@ def test_back_pushes_stop_short_of_the_seen_point():
     np.testing.assert_allclose(push_depths(np.array([True, True, False]), np.array([True, False, False]), config),
                                [-0.02, 0.0, 0.0])
     np.testing.assert_allclose(push_depths(np.array([True, False]), None, config), [0.0, 0.0])
+    with pytest.raises(ValueError, match="one bool per trial"):
+        push_depths(np.array([True, False]), np.array([True]), config)
     gscene = SimpleNamespace(config=GripperConfig.cpu())
     positions, rotations = np.array([[0.3, 0.0, 0.5]] * 2), np.stack([np.eye(3)] * 2)
     push = np.array([True, True])
