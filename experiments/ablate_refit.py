@@ -35,6 +35,10 @@ Variants (the refit settings named explicitly, so a name means the same settings
   of the seen point, `back_push_standoff`: the hidden face they meet is a panel's thickness nearer),
   `refit-push-approach1.25-back-standoff2cm` (both: the defaults since session 11, so also `refit`),
   `refit-back-standoff3cm` / `-4cm` (1.25 s, 3 / 4 cm); `refit-grasp-approach1.25`: a grasp's approach over 1.25 s.
+  These fix the push's aim (`push_depth` 0) and leave it unguarded (`push_touch_force` None). Guarded approaches
+  (the hand stops where its touch sensors read 0.5 N): `refit-guard0.5` (1.25 s, 2 cm standoff), `-no-standoff`,
+  `-no-standoff-depth1cm` (aimed 1 cm past the seen point, the guard stopping it), `refit-guard0.5-approach0.5-
+  no-standoff` (a faster, 0.5 s approach).
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """
@@ -62,6 +66,14 @@ MAP = dict(PAPER, prior_axis_weight=0.002, prior_axis_scale=0.05, prior_type_cos
            prior_reference_points=0)
 ACCEPT = dict(PAPER, holdout_fraction=0.3)
 MAP_ORIGIN = dict(MAP, prior_origin_weight=0.001, prior_origin_scale=0.05)
+
+
+def _push(approach_s, standoff, touch_force=None, depth=0.0):
+    """ExecuteConfig overrides naming a push's whole execution: approach time, back-push standoff, guard, aim."""
+    return dict(push_approach_s=approach_s, back_push_standoff=standoff, push_touch_force=touch_force,
+                push_depth=depth)
+
+
 # name: (RefitConfig overrides, ExecuteConfig overrides); open-loop and refit-pull-only are handled in run_variant
 VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {}),
             "refit-keep-type": (dict(redecide_type=False), {}), "refit-pull-only": ({}, {}),
@@ -83,14 +95,19 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-depth1cm": ({}, dict(push_depth=0.01)),
             # the push execution named in full, so a name keeps its meaning whatever the defaults: the approach time
             # from 15 cm back (None: the grasps' 0.25 s) and the back-push standoff
-            "refit-push-approach1.25": ({}, dict(push_approach_s=1.25, back_push_standoff=0.0)),
-            "refit-push-approach2.5": ({}, dict(push_approach_s=2.5, back_push_standoff=0.0)),
+            "refit-push-approach1.25": ({}, _push(1.25, 0.0)),
+            "refit-push-approach2.5": ({}, _push(2.5, 0.0)),
             "refit-grasp-approach1.25": ({}, dict(grasp_approach_s=1.25)),
-            "refit-back-standoff2cm": ({}, dict(push_approach_s=None, back_push_standoff=0.02)),
-            "refit-push-approach1.25-back-standoff2cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.02)),
-            "refit-push-before-s11": ({}, dict(push_approach_s=None, back_push_standoff=0.0)),
-            "refit-back-standoff3cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.03)),
-            "refit-back-standoff4cm": ({}, dict(push_approach_s=1.25, back_push_standoff=0.04))}
+            "refit-back-standoff2cm": ({}, _push(None, 0.02)),
+            "refit-push-approach1.25-back-standoff2cm": ({}, _push(1.25, 0.02)),
+            "refit-push-before-s11": ({}, _push(None, 0.0)),
+            "refit-back-standoff3cm": ({}, _push(1.25, 0.03)),
+            "refit-back-standoff4cm": ({}, _push(1.25, 0.04)),
+            # a guarded approach (session 12): the push's hand stops where its touch sensors first read 0.5 N
+            "refit-guard0.5": ({}, _push(1.25, 0.02, 0.5)),
+            "refit-guard0.5-no-standoff": ({}, _push(1.25, 0.0, 0.5)),
+            "refit-guard0.5-no-standoff-depth1cm": ({}, _push(1.25, 0.0, 0.5, depth=0.01)),
+            "refit-guard0.5-approach0.5-no-standoff": ({}, _push(0.5, 0.0, 0.5))}
 
 
 def variant_config(name, config):
@@ -209,7 +226,8 @@ def run_variant(name, gscene, engine, prepared, config, diagonal):
                          "start_value": float(setup.start), "goal_value": float(setup.goal),
                          "contact_value": round(float(done.contact_value[b]), 4),
                          "value_per_segment": [round(float(v), 4) for v in done.segment_values[b]],
-                         "opening_at_end": round(float(done.opening_at_end[b]), 5)})
+                         "opening_at_end": round(float(done.opening_at_end[b]), 5),
+                         "touch_step": int(done.touch_step[b])})
     return rows
 
 

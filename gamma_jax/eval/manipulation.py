@@ -240,7 +240,7 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
                       contact_value=float(done.contact_value[b]),
                       value_per_segment=[round(float(v), 4) for v in done.segment_values[b]],
                       opening_after_contact=float(done.opening_after_contact[b]),
-                      opening_at_end=float(done.opening_at_end[b]),
+                      opening_at_end=float(done.opening_at_end[b]), touch_step=int(done.touch_step[b]),
                       axis_err_before=axis_error_deg(first.axis[b], record["true_axis"]),
                       axis_err_after=axis_error_deg(last.axis[b], record["true_axis"]),
                       origin_err_before=origin_error(first.axis[b], first.origin[b], record["true_axis"],

@@ -4,7 +4,8 @@ One call runs a batch of trials of one object (one compiled model) on either rol
 1. contact: pull trials close the hand on the grasp (`primitives.grasp_controls`); push trials approach with the
    hand closed until the fingertips touch the contact point (`push_contact_controls`), over their own approach
    time (`push_approach_s`; a batch's grasps wait at their pre-grasp pose meanwhile), a back push stopping
-   `back_push_standoff` short of it (`push_depths`);
+   `back_push_standoff` short of it (`push_depths`); with `push_touch_force` set the approach is a guarded move
+   (`sim/rollout.py`): the hand stops where its touch sensors first read that force, wherever the surface is;
 2. up to `segments` times: plan from where the grasp point is now to the goal under the current psi
    (`planner.replan`) in L = H x (segments left) equal steps, execute the first H (`primitives.path_controls`, at
    `speed`; so the last segment ends at the goal), record where the grasp point
@@ -59,8 +60,15 @@ class ExecuteConfig:
     # A back push (approaching the seen surface from behind, `ProposalConfig.back_push_fraction`) meets the panel's
     # hidden face, a thickness nearer than the seen point: its fingertips stop this much short of the seen point.
     back_push_standoff: float = 0.02
+    # Touch force (N) that ends a push's approach (a guarded move: the hand holds where it touched); None: the
+    # approach runs to its target whatever it meets on the way.
+    push_touch_force: float | None = None
 
     def __post_init__(self):
+        if self.push_touch_force is not None and not (math.isfinite(self.push_touch_force)
+                                                      and self.push_touch_force > 0):
+            raise ValueError(f"ExecuteConfig.push_touch_force must be None or a positive force (N), "
+                             f"got {self.push_touch_force!r}")
         if not (math.isfinite(self.back_push_standoff) and 0.0 <= self.back_push_standoff < 0.2):
             raise ValueError(f"ExecuteConfig.back_push_standoff must lie in [0, 0.2), got {self.back_push_standoff!r}")
         for name in ("push_approach_s", "grasp_approach_s"):
@@ -96,6 +104,7 @@ class Execution:
     opening_at_end: np.ndarray  # (B,) finger pad gap after the last segment (a pull whose gap fell to ~0 lost the part)
     segment_values: np.ndarray  # (B, S) the target part's joint value at the end of each segment
     contact_value: np.ndarray  # (B,) the target part's joint value once in contact, before the first segment
+    touch_step: np.ndarray  # (B,) control step of the approach at which a guarded push touched (-1: it did not)
     control_steps: int  # simulated control steps of the whole batch
     physics_steps: int
 
@@ -155,6 +164,14 @@ def _contact_controls(gscene: GripperScene, positions, rotations, widths, push, 
     return jnp.where(push[:, None, None], wait(pushes), wait(grasps))
 
 
+def _touch_steps(touch: np.ndarray, guard) -> np.ndarray:
+    """(B,) first control step whose touch (B, T) exceeded the trial's guard force; -1 where none (or unguarded)."""
+    if guard is None:
+        return np.full(len(touch), -1)
+    hit = touch > np.asarray(guard)[:, None]
+    return np.where(hit.any(axis=1), hit.argmax(axis=1), -1)
+
+
 def _sample_indices(steps: int, horizon: int) -> np.ndarray:
     """Control-step index at the end of each of `horizon` equal time slots."""
     return np.maximum(np.round(np.arange(1, horizon + 1) * steps / horizon).astype(int) - 1, 0)
@@ -202,7 +219,7 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
                                joints=[jax.tree.map(cut, j) for j in done.joints],
                                opening_after_contact=cut(done.opening_after_contact),
                                opening_at_end=cut(done.opening_at_end), segment_values=cut(done.segment_values),
-                               contact_value=cut(done.contact_value))
+                               contact_value=cut(done.contact_value), touch_step=cut(done.touch_step))
 
 
 def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
@@ -222,8 +239,10 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
     start = np.array(start)
     start[push, 6:] = 0.0  # push: fingers closed from the start
     qpos, qvel = initial_state(gscene, start, object_qpos=object_qpos)
-    traj = engine(qpos, qvel, np.asarray(contact))
+    guard = None if config.push_touch_force is None else np.where(push, config.push_touch_force, np.inf)
+    traj = engine(qpos, qvel, np.asarray(contact), guard=guard)
     qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
+    touch_step = _touch_steps(np.asarray(traj.touch), guard)
     values = [np.asarray(traj.part_values)[rows, :, part]]
     opening_after_contact = np.asarray(traj.opening)[:, -1]
     control_steps = contact.shape[1]
@@ -297,5 +316,6 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
     return Execution(final_values=part_values[:, -1], part_values=part_values,
                      actual_points=np.concatenate(actual, axis=1), start_points=trial_start, planned_points=planned,
                      joints=history, opening_after_contact=opening_after_contact, opening_at_end=opening,
-                     segment_values=segment_values, contact_value=values[0][:, -1], control_steps=control_steps,
+                     segment_values=segment_values, contact_value=values[0][:, -1], touch_step=touch_step,
+                     control_steps=control_steps,
                      physics_steps=control_steps * gscene.config.control_substeps)

@@ -4,7 +4,8 @@
 `State` is a pytree (the mjx.Data, the latest Observation, the PRNG key and the control-step count). One step holds
 the 7-vector action (ctrl target positions) for `control_substeps` mjx.step calls. `MjxRollout` is
 `jit(vmap(scan(step)))` over a batch of trials — the same inputs and `Trajectory` as the native engine.
-float32 (JAX's default), so MJX and native agree to contact-solver tolerance, not bit for bit.
+float32 (JAX's default), so MJX and native agree to contact-solver tolerance, not bit for bit. A guarded move
+(`rollout.py`) is closed loop inside the scan: the carry holds whether the trial has touched and where its hand stopped.
 """
 
 from __future__ import annotations
@@ -15,10 +16,11 @@ import sys
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from gamma_jax.sim.gripper import GripperScene
-from gamma_jax.sim.rollout import Observation, Trajectory, check_inputs, observe
+from gamma_jax.sim.rollout import Observation, Trajectory, check_guard, check_inputs, observe
 
 with contextlib.redirect_stdout(sys.stderr):  # mjx prints its optional-backend warnings to stdout
     from mujoco import mjx
@@ -60,13 +62,21 @@ class MjxEnv:
         rng, _ = jax.random.split(state.rng)
         return State(data=data, obs=observe(self.gscene, data.sensordata), rng=rng, steps=state.steps + 1)
 
-    def rollout(self, state: State, controls: jax.Array) -> tuple[State, Observation]:
-        """Scan `step` over (T, 7) controls: the final State and (T, ...) observations."""
-        def body(carry, action):
-            nxt = self.step(carry, action)
-            return nxt, nxt.obs
+    def rollout(self, state: State, controls: jax.Array, guard=jnp.inf) -> tuple[State, Observation]:
+        """Scan `step` over (T, 7) controls: the final State and (T, ...) observations. `guard`: the touch force
+        (N) after which the hand holds where it is (inf: open loop; see `rollout.py`)."""
+        hand = jnp.asarray(self.gscene.hand_qpos[:6])
 
-        return jax.lax.scan(body, state, controls)
+        def body(carry, action):
+            current, touched, hold = carry
+            action = jnp.where(touched, action.at[:6].set(hold), action)
+            nxt = self.step(current, action)
+            hold = jnp.where(touched, hold, nxt.data.qpos[hand].astype(hold.dtype))
+            return (nxt, touched | (nxt.obs.touch > guard), hold), nxt.obs
+
+        start = (state, jnp.zeros((), bool), jnp.zeros(6, controls.dtype))
+        (final, _, _), obs = jax.lax.scan(body, start, controls)
+        return final, obs
 
 
 class MjxRollout:
@@ -82,11 +92,13 @@ class MjxRollout:
         self.key = jax.random.key(seed)
         self._trials = jax.jit(functools.partial(_trials, gscene))
 
-    def __call__(self, qpos, qvel, controls) -> Trajectory:
+    def __call__(self, qpos, qvel, controls, guard=None) -> Trajectory:
         qpos, qvel, controls = check_inputs(self.gscene, qpos, qvel, controls)
+        guard = check_guard(guard, len(qpos))
+        guard = np.full(len(qpos), np.inf) if guard is None else guard
         keys = jax.random.split(self.key, len(qpos))
         return self._trials(self.env.mjx_model, keys, jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32),
-                            jnp.asarray(controls, jnp.float32))
+                            jnp.asarray(controls, jnp.float32), jnp.asarray(guard, jnp.float32))
 
     def close(self) -> None:
         """Nothing to release (symmetry with the native engine)."""
@@ -98,11 +110,11 @@ class MjxRollout:
         self.close()
 
 
-def _trials(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel, controls) -> Trajectory:
+def _trials(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel, controls, guard) -> Trajectory:
     env = MjxEnv(gscene, mjx_model)
 
-    def one(key, q, v, u):
-        final, obs = env.rollout(env.reset(key, q, v, forward=False), u)
+    def one(key, q, v, u, g):
+        final, obs = env.rollout(env.reset(key, q, v, forward=False), u, g)
         return Trajectory.from_observations(obs, final.data.qpos, final.data.qvel)
 
-    return jax.vmap(one)(keys, qpos, qvel, controls)
+    return jax.vmap(one)(keys, qpos, qvel, controls, guard)

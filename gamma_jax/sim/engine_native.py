@@ -3,7 +3,9 @@
 mujoco.rollout (3.17) takes full-physics initial states (B, nstate) and per physics step controls (B, nstep, nu),
 runs the trials on `nthread` threads (one MjData each) and returns the state and sensordata after every step. Here
 each control is repeated `control_substeps` times and the outputs are read at the last physics step of every
-control step. float64 throughout.
+control step. float64 throughout. A guarded move (`rollout.py`) runs in two passes, exact for its one switch: the
+whole sequence open loop, then each trial that touched at step t < T - 1 again from its state at the end of step t
+with the hand held there, spliced in.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from gamma_jax.sim.gripper import GripperScene
-from gamma_jax.sim.rollout import Trajectory, check_inputs, observe
+from gamma_jax.sim.rollout import Trajectory, check_guard, check_inputs, observe
 
 FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -49,17 +51,45 @@ class NativeRollout:
             mujoco.mj_getState(model, data, states[b], FULL_PHYSICS)
         return states
 
-    def __call__(self, qpos, qvel, controls) -> Trajectory:
-        qpos, qvel, controls = check_inputs(self.gscene, qpos, qvel, controls)
+    def _run(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, T, nstate) states and (B, T, nsensordata) sensors at the end of each control step, from (B, nstate)
+        full-physics `states` under (B, T, 7) controls."""
         substeps = self.gscene.config.control_substeps
         per_step = np.ascontiguousarray(np.repeat(controls.astype(np.float64), substeps, axis=1))
-        state, sensordata = self._pool.rollout(self.gscene.model, self._datas,
-                                               self.initial_physics_state(qpos, qvel), per_step)
-        sensordata = sensordata[:, substeps - 1::substeps]
+        state, sensordata = self._pool.rollout(self.gscene.model, self._datas, states, per_step)
+        return state[:, substeps - 1::substeps], sensordata[:, substeps - 1::substeps]
+
+    def __call__(self, qpos, qvel, controls, guard=None) -> Trajectory:
+        qpos, qvel, controls = check_inputs(self.gscene, qpos, qvel, controls)
+        guard = check_guard(guard, len(qpos))
+        state, sensordata = self._run(self.initial_physics_state(qpos, qvel), controls)
+        if guard is not None:
+            self._splice_guarded(state, sensordata, controls, guard)
         model = self.gscene.model
         last = state[:, -1]
         final_qpos, final_qvel = last[:, 1:1 + model.nq], last[:, 1 + model.nq:1 + model.nq + model.nv]
         return Trajectory.from_observations(observe(self.gscene, sensordata), final_qpos.copy(), final_qvel.copy())
+
+    def _splice_guarded(self, state, sensordata, controls, guard) -> None:
+        """Rerun, in place, each trial's steps after its first touch above `guard` with the hand held there."""
+        steps = controls.shape[1]
+        hit = observe(self.gscene, sensordata).touch > guard[:, None]
+        first = np.where(hit.any(axis=1), hit.argmax(axis=1), steps)
+        redo = np.nonzero(first < steps - 1)[0]
+        if len(redo) == 0:
+            return
+        start = first[redo]
+        tail = steps - 1 - start.min()
+        hand = 1 + self.gscene.hand_qpos[:6]  # full-physics state: [time, qpos, qvel, ...]
+        held = np.empty((len(redo), tail, controls.shape[2]))
+        for row, (b, t) in enumerate(zip(redo, start)):
+            fingers = controls[b, t + 1:, 6]
+            held[row, :, :6] = state[b, t, hand]
+            held[row, :, 6] = np.concatenate([fingers, np.repeat(fingers[-1:], tail - len(fingers))])
+        new_state, new_sensors = self._run(np.ascontiguousarray(state[redo, start]), held)
+        for row, (b, t) in enumerate(zip(redo, start)):
+            state[b, t + 1:] = new_state[row, :steps - 1 - t]
+            sensordata[b, t + 1:] = new_sensors[row, :steps - 1 - t]
 
     def close(self) -> None:
         self._pool.close()

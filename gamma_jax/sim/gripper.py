@@ -56,6 +56,8 @@ Layout (every choice and why):
   (16 trials, 2-core CPU) 682 -> 59 ms, compile 157 -> 80 s, the 8 real contacts of a grasp kept. `max_geom_pairs`
   (a bounding-sphere cull before collision) is off: on that cabinet a cap of 16 kept the big carcass panels (large
   bounding spheres) and dropped the pad-handle pairs, so the hand grasped nothing.
+- Touch: a touch sensor (normal contact force, N) on a box site 2 mm around each pad and the palm; their sum is
+  `Observation.touch`, what a guarded move (`rollout.py`) stops on, as a real hand's fingertip or wrist sensing.
 - `scene.sample_states` samples the hand's unlimited hinges over a full turn like any other joint: set the hand's
   entries with `rollout.initial_state(..., hand_qpos=primitives.start_qpos(...))`.
 """
@@ -74,6 +76,8 @@ from gamma_jax.sim.scene import Scene, SpecExtra, build_scene
 PREFIX = "gripper_"
 HAND_GROUP = 5
 HAND_CONTYPE, HAND_CONAFFINITY = 2, 1
+TOUCH_SITES = ("touch_palm", "touch_left", "touch_right")
+TOUCH_MARGIN = 0.002  # touch sites reach this far past the pads and palm (contact points lie on their surfaces)
 SLIDE_AXES = ("x", "y", "z")
 HINGE_AXES = ("a", "b", "c")  # about the wrist frame's z, y, x
 REFERENCE_PITCH = math.pi / 4  # R_ref = Ry(45 deg): see the module docstring
@@ -244,6 +248,9 @@ def _add_hand(spec: mujoco.MjSpec, c: GripperConfig, damping: tuple[float, ...] 
                   pos=[0, 0, -c.tcp_depth - palm[2] / 2], mass=c.hand_mass, rgba=[0.9, 0.9, 0.9, 1],
                   friction=[c.palm_friction, 0.005, 0.0001], **common)
     hand.add_site(name=f"{PREFIX}tcp", size=[0.005, 0, 0], group=HAND_GROUP)
+    box, margin = mujoco.mjtGeom.mjGEOM_BOX, TOUCH_MARGIN
+    hand.add_site(name=f"{PREFIX}touch_palm", type=box, size=palm / 2 + margin, pos=[0, 0, -c.tcp_depth - palm[2] / 2],
+                  group=HAND_GROUP)
     half = np.array([c.finger_thickness, c.finger_width, c.finger_length]) / 2
     for k, (side, sign) in enumerate((("left", 1.0), ("right", -1.0))):
         finger = hand.add_body(name=f"{PREFIX}finger_{side}", gravcomp=1.0)
@@ -254,6 +261,8 @@ def _add_hand(spec: mujoco.MjSpec, c: GripperConfig, damping: tuple[float, ...] 
         finger.add_geom(name=f"{PREFIX}pad_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
                         pos=[sign * half[0], 0, c.finger_length / 2 - c.tcp_depth], mass=c.finger_mass,
                         rgba=[0.2, 0.2, 0.2, 1], friction=[c.pad_friction, 0.02, 0.001], **common)
+        finger.add_site(name=f"{PREFIX}touch_{side}", type=box, size=half + margin,
+                        pos=[sign * half[0], 0, c.finger_length / 2 - c.tcp_depth], group=HAND_GROUP)
     spec.add_equality(name=f"{PREFIX}mimic", type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT,
                       name1=f"{PREFIX}finger_left", name2=f"{PREFIX}finger_right",
                       data=[0, 1, 0, 0, 0] + [0] * 7)
@@ -283,6 +292,9 @@ def _add_hand(spec: mujoco.MjSpec, c: GripperConfig, damping: tuple[float, ...] 
                     objname=f"{PREFIX}tcp")
     spec.add_sensor(name=f"{PREFIX}opening", type=mujoco.mjtSensor.mjSENS_TENDONPOS,
                     objtype=mujoco.mjtObj.mjOBJ_TENDON, objname=f"{PREFIX}opening")
+    for name in TOUCH_SITES:
+        spec.add_sensor(name=f"{PREFIX}{name}", type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=site,
+                        objname=f"{PREFIX}{name}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -297,6 +309,7 @@ class GripperScene:
     tcp_pos: slice  # sensordata slices
     tcp_quat: slice
     opening: int
+    touch: np.ndarray  # (3,) sensordata index of each touch sensor (palm, left pad, right pad)
     part_values: np.ndarray  # (K,) sensordata index of each movable part's joint value (scene.part_links order)
 
     @property
@@ -334,6 +347,7 @@ def build_gripper_scene(xml_path, config: GripperConfig = GripperConfig(), *, ex
         scene=scene, config=config, hand_qpos=model.jnt_qposadr[joints].astype(np.int32),
         hand_dof=model.jnt_dofadr[joints].astype(np.int32), actuators=actuators.astype(np.int32),
         tcp_pos=slice(pos, pos + 3), tcp_quat=slice(quat, quat + 4), opening=opening,
+        touch=np.array([sensor(name)[0] for name in TOUCH_SITES], np.int32),
         part_values=np.asarray(part_values, np.int32))
 
 

@@ -13,6 +13,12 @@ a receding-horizon loop from (`initial_state` is not needed then: pass them back
     engine = make_rollout(gscene, "native")        # or "mjx"
     traj = engine(qpos, qvel, controls)            # Trajectory
     traj.part_values[:, -1, k]                     # final value of movable part k (scene.part_links order)
+
+Guarded moves: `engine(qpos, qvel, controls, guard=forces)` with `forces` (B,) touch thresholds in N (inf: not
+guarded). Once a trial's `touch` entry exceeds its threshold at control step t, its hand targets from step t + 1 on
+are the hand joints' positions at the end of step t (the hand stops where it touched; the finger target still
+follows `controls`). As a real arm's guarded approach stops on a force reading: a push's closed hand that meets a
+surface early (a panel's hidden face, a perception error) stops there instead of driving on to its target.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ class Observation:
     grasp_pos: jnp.ndarray  # (..., 3) world position of the TCP site (the grasp point between the pads)
     grasp_quat: jnp.ndarray  # (..., 4) world orientation of the hand frame (w, x, y, z)
     opening: jnp.ndarray  # (...) gap between the finger pads (m)
+    touch: jnp.ndarray  # (...) normal contact force on the hand's pads and palm (N; gripper.TOUCH_SITES)
 
 
 @struct.dataclass
@@ -46,19 +53,21 @@ class Trajectory:
     grasp_pos: jnp.ndarray  # (B, T, 3)
     grasp_quat: jnp.ndarray  # (B, T, 4)
     opening: jnp.ndarray  # (B, T)
+    touch: jnp.ndarray  # (B, T)
     qpos: jnp.ndarray  # (B, nq) after the last step
     qvel: jnp.ndarray  # (B, nv)
 
     @classmethod
     def from_observations(cls, obs: Observation, qpos, qvel) -> Trajectory:
         return cls(part_values=obs.part_values, grasp_pos=obs.grasp_pos, grasp_quat=obs.grasp_quat,
-                   opening=obs.opening, qpos=qpos, qvel=qvel)
+                   opening=obs.opening, touch=obs.touch, qpos=qpos, qvel=qvel)
 
 
 def observe(gscene: GripperScene, sensordata) -> Observation:
     """Observation from (..., nsensordata) sensor values (numpy or jax)."""
     return Observation(part_values=sensordata[..., gscene.part_values], grasp_pos=sensordata[..., gscene.tcp_pos],
-                       grasp_quat=sensordata[..., gscene.tcp_quat], opening=sensordata[..., gscene.opening])
+                       grasp_quat=sensordata[..., gscene.tcp_quat], opening=sensordata[..., gscene.opening],
+                       touch=sensordata[..., gscene.touch].sum(-1))
 
 
 def initial_state(gscene: GripperScene, hand_qpos, part_values=None, object_qpos=None) -> tuple[np.ndarray,
@@ -102,6 +111,17 @@ def check_inputs(gscene: GripperScene, qpos, qvel, controls) -> tuple[np.ndarray
         if not np.isfinite(value).all():
             raise ValueError(f"{name} has non-finite values")
     return qpos, qvel, controls
+
+
+def check_guard(guard, batch: int) -> np.ndarray | None:
+    """None, or the (B,) touch thresholds of a guarded move (N; inf: not guarded); raises ValueError."""
+    if guard is None:
+        return None
+    guard = np.asarray(guard, np.float64)
+    guard = np.full(batch, float(guard)) if guard.ndim == 0 else guard
+    if guard.shape != (batch,) or np.isnan(guard).any() or (guard <= 0).any():
+        raise ValueError(f"guard must be {batch} positive touch thresholds (N; inf: not guarded), got {guard!r}")
+    return guard
 
 
 def make_rollout(gscene: GripperScene, engine: str = "native", **options) -> Callable[..., Trajectory]:

@@ -76,6 +76,17 @@ def test_quaternions_and_bad_configs():
         ExecuteConfig(push_approach_s=0.0)
     with pytest.raises(ValueError, match="grasp_approach_s"):
         ExecuteConfig(grasp_approach_s=float("nan"))
+    for bad in (0.0, -1.0, float("inf")):
+        with pytest.raises(ValueError, match="push_touch_force"):
+            ExecuteConfig(push_touch_force=bad)
+
+
+def test_touch_steps_name_the_first_step_over_each_guard():
+    from gamma_jax.manip.execute import _touch_steps
+
+    touch = np.array([[0.0, 0.2, 0.7, 3.0], [0.0, 0.0, 0.0, 0.4], [5.0, 5.0, 5.0, 5.0]])
+    np.testing.assert_array_equal(_touch_steps(touch, np.array([0.5, 0.5, np.inf])), [2, -1, -1])
+    np.testing.assert_array_equal(_touch_steps(touch, None), [-1, -1, -1])
 
 
 def test_a_slow_push_approach_keeps_the_grasps_pace():
@@ -126,3 +137,40 @@ def test_back_pushes_stop_short_of_the_seen_point():
     assert not approaches_from_behind(np.eye(3), positions[0], -camera)
     with pytest.raises(ValueError, match="back_push_standoff"):
         ExecuteConfig(back_push_standoff=-0.01)
+
+
+def test_a_guarded_push_stops_at_the_panel_and_grasps_are_not_guarded(tmp_path):
+    """A push whose contact point lies 3 cm inside the door panel (as a back push's seen point lies a panel's
+    thickness past the face it meets): unguarded its approach swings the open door by ~0.1 rad before the first
+    segment; with `push_touch_force` it stops on touching (measured 0.02 rad). A grasp in the same batch is not
+    guarded: its pads touch the handle, it closes and holds as before."""
+    import mujoco
+
+    gscene = build_gripper_scene(convert(door_object(), tmp_path / "door").xml_path, GripperConfig.cpu())
+    model, data = gscene.model, mujoco.MjData(gscene.model)
+    qpos = model.qpos0.copy()
+    qpos[model.jnt_qposadr[gscene.scene.part_joints[0]]] = 0.6
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    panel = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "door__g0")
+    frame = data.geom_xmat[panel].reshape(3, 3)
+    approach = frame[:, 0]  # into the panel from its outer face
+    contact = data.geom_xpos[panel] + frame @ np.array([-model.geom_size[panel][0] + 0.03, 0.1, 0.05])
+    closing = np.cross(approach, [0.0, 0.0, 1.0])
+    push_rotation = np.stack([closing, np.cross(approach, closing), approach], axis=1)
+    centre, rotation, width, axis, anchor = handle_grasp(gscene)
+    turn = np.asarray(rodrigues(axis, 0.6))
+    grasp, grasp_rotation = turn @ (centre - anchor) + anchor, turn @ rotation
+    joints = stack([JointEstimate.create("revolute", axis, anchor)] * 2)
+    runs = {}
+    with make_rollout(gscene, "native", nthread=2) as engine:
+        for force in (None, 0.5):
+            runs[force] = execute(gscene, engine, np.stack([qpos, qpos]), 0, joints, np.stack([contact, grasp]),
+                                  np.stack([push_rotation, grasp_rotation]), np.array([0.0, width]),
+                                  np.array([True, False]), np.array([-0.2, 0.2]),
+                                  ExecuteConfig(segments=1, push_touch_force=force), adaptive=False)
+    free, guarded = runs[None], runs[0.5]
+    assert 0.6 - free.contact_value[0] > 0.07  # the approach swung the door
+    assert 0.6 - guarded.contact_value[0] < 0.04
+    assert guarded.touch_step[0] >= 0 and guarded.touch_step[1] == -1 and (free.touch_step == -1).all()
+    assert guarded.opening_after_contact[1] > 1e-3 and abs(guarded.contact_value[1] - free.contact_value[1]) < 1e-6

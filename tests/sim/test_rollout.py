@@ -127,6 +127,55 @@ def test_bad_inputs(drawer, native):
         make_rollout(drawer, "physx")
 
 
+OPEN, DEEP = 0.15, 0.04  # the drawer stands open by 15 cm; the push aims its fingertips 4 cm into the front
+SLOW = primitives.Timing(settle=0.02, approach=1.25, close=0.2, hold=0.06)  # a push's approach (ExecuteConfig)
+
+
+def push_trial(gscene, timing=SLOW):
+    """(qpos, qvel, controls, contact) of a closed hand pushing the open drawer's front 8 cm above the bar, its
+    fingertips aimed DEEP past the face."""
+    from gamma_jax.manip.execute import push_contact_controls, push_tcp
+
+    model, data = gscene.model, mujoco.MjData(gscene.model)
+    qpos, qvel = initial_state(gscene, np.zeros((1, 8)), part_values=[OPEN])
+    data.qpos[:] = qpos[0]
+    mujoco.mj_forward(model, data)
+    front = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "drawer__g0")
+    contact = data.geom_xpos[front] + np.array([-model.geom_size[front][0], 0.0, 0.08])
+    rotation = np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0]])  # closing +y, approach +x: into the front
+    ctrl = np.asarray(push_contact_controls(contact, rotation, gscene, DEEP, timing))
+    hand = np.array(primitives.start_qpos(np.asarray(push_tcp(contact, rotation, gscene, DEEP)), rotation, 0.0,
+                                          gscene.config, timing))
+    hand[6:] = 0.0
+    qpos[:, gscene.hand_qpos] = hand
+    return qpos, qvel, ctrl, contact
+
+
+def test_a_guarded_push_stops_where_it_touches(drawer, native):
+    """Open loop the closed hand drives the drawer in by the 4 cm its aim lies past the face (measured 4.1 cm);
+    guarded (0.5 N) it stops on touching: the drawer moves under 1.2 cm (measured 0.76 cm: the 1.25 s approach's
+    impact; a 0.2 s approach kicks it 7 cm, guarded or not), the run equals open loop up to the touch, and an unreached guard
+    (inf, or a batch-mate's) changes nothing."""
+    qpos, qvel, ctrl, contact = push_trial(drawer)
+    free = native(qpos, qvel, ctrl)
+    guarded = native(qpos, qvel, ctrl, guard=np.array([0.5]))
+    touched = int(np.argmax(guarded.touch[0] > 0.5))
+    assert guarded.touch[0, touched] > 0.5 and (guarded.touch[0, :touched] <= 0.5).all()
+    assert OPEN - free.part_values[0, -1, 0] > 0.03  # pushed in by most of the 4 cm
+    assert OPEN - guarded.part_values[0, -1, 0] < 0.012
+    np.testing.assert_array_equal(guarded.part_values[0, :touched + 1], free.part_values[0, :touched + 1])
+    tip = guarded.grasp_pos[0, -1] + (drawer.config.finger_length - drawer.config.tcp_depth) * np.array([1.0, 0, 0])
+    assert abs(tip[0] - contact[0]) < 0.015  # the fingertips rest near the face, not 4 cm past it
+    np.testing.assert_array_equal(native(qpos, qvel, ctrl, guard=np.inf).part_values, free.part_values)
+    both = native(np.repeat(qpos, 2, 0), np.repeat(qvel, 2, 0), ctrl, guard=np.array([0.5, np.inf]))
+    np.testing.assert_allclose(both.part_values[0], guarded.part_values[0], atol=1e-9)
+    np.testing.assert_allclose(both.part_values[1], free.part_values[0], atol=1e-9)
+    np.testing.assert_allclose(both.qpos[0], guarded.qpos[0], atol=1e-9)
+    for bad in (np.array([0.5, 0.5]), np.array([0.0]), np.array([np.nan])):
+        with pytest.raises(ValueError, match="guard"):
+            native(qpos, qvel, ctrl, guard=bad)
+
+
 def test_native_door_pull_turns_the_hand_with_the_door(tmp_path):
     """Pull a door open by 1 rad along its true arc, the hand turning with it: the door follows and the pads hold."""
     gscene = build_gripper_scene(convert(door_object(), tmp_path).xml_path, GripperConfig.cpu())
@@ -151,11 +200,21 @@ def test_native_door_pull_turns_the_hand_with_the_door(tmp_path):
 @pytest.mark.slow
 def test_mjx_agrees_with_native_on_a_pull(drawer, native):
     """The same inputs on MJX (float32, the gpu preset's solver settings are not used here: the same model) give the
-    same final drawer opening within 5 mm (measured: 0.01 mm; the grasp point within 0.01 mm all along)."""
+    same final drawer opening within 5 mm (measured: 0.01 mm; the grasp point within 0.01 mm all along), and a
+    guarded push stops where the native one does."""
     qpos, qvel, ctrl, n_grasp = pull_trial(drawer, 0.08, timing=SHORT)
+    push = push_trial(drawer)[2]
+    ctrl = np.concatenate([ctrl, np.repeat(ctrl[-1:], len(push) - len(ctrl), axis=0)])  # hold: one length for both
     reference = native(qpos, qvel, ctrl)
     traj = make_rollout(drawer, "mjx")(qpos, qvel, ctrl)
     assert traj.part_values.shape == reference.part_values.shape
     assert reference.part_values[0, -1, 0] >= 0.6 * 0.08 and np.asarray(traj.opening)[0, -1] > 1e-3
     assert abs(float(traj.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
     np.testing.assert_allclose(np.asarray(traj.grasp_pos), reference.grasp_pos, atol=5e-3)
+    # a guarded push of the same length (the same compiled program): MJX's in-scan guard stops where native's does
+    qpos, qvel, push, _ = push_trial(drawer)
+    guarded = make_rollout(drawer, "mjx")(qpos, qvel, push, guard=np.array([0.5]))
+    reference = native(qpos, qvel, push, guard=np.array([0.5]))
+    assert OPEN - reference.part_values[0, -1, 0] < 0.012
+    assert abs(float(guarded.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
+    np.testing.assert_allclose(np.asarray(guarded.grasp_pos)[0, -1], reference.grasp_pos[0, -1], atol=5e-3)
