@@ -298,7 +298,7 @@ def write_records(out, args, config, results, tasks, started) -> dict:
     from gamma_jax.provenance import device_description
 
     out.mkdir(parents=True, exist_ok=True)
-    options = {k: v for k, v in vars(args).items() if k != "commit"}
+    options = {k: v for k, v in vars(args).items() if k != "commit" and v is not None}  # a runnable command
     record = {"command": "python experiments/ablate_refit.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in options.items()),
         "commit": args.commit, "device": device_description(), "date": datetime.date.today().isoformat(),
