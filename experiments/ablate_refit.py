@@ -33,12 +33,12 @@ Variants (the refit settings named explicitly, so a name means the same settings
   standoff), `refit-push-approach1.25` / `-2.5` (the push's approach from 15 cm back over 1.25 / 2.5 s,
   `ExecuteConfig.push_approach_s`; no standoff), `refit-back-standoff2cm` (0.25 s; back pushes' fingertips 2 cm short
   of the seen point, `back_push_standoff`: the hidden face they meet is a panel's thickness nearer),
-  `refit-push-approach1.25-back-standoff2cm` (both: the defaults since session 11, so also `refit`),
+  `refit-push-approach1.25-back-standoff2cm` (both: the defaults of session 11),
   `refit-back-standoff3cm` / `-4cm` (1.25 s, 3 / 4 cm); `refit-grasp-approach1.25`: a grasp's approach over 1.25 s.
   These fix the push's aim (`push_depth` 0) and leave it unguarded (`push_touch_force` None). Guarded approaches
   (the hand stops where its touch sensors read 0.5 N): `refit-guard0.5` (1.25 s, 2 cm standoff), `-no-standoff`,
   `-no-standoff-depth1cm` (aimed 1 cm past the seen point, the guard stopping it), `refit-guard0.5-approach0.5-
-  no-standoff` (a faster, 0.5 s approach).
+  no-standoff` (a faster, 0.5 s approach). `refit-guard0.5-no-standoff` is the default since session 12 (`refit`).
 Writes JSON (config, commit, device, per-trial rows; rewritten after every object) and a markdown table; for ratios
 only on a loaded CPU. `--cache DIR` keeps each object's prepared trials (JSON) for a rerun with other variants.
 """

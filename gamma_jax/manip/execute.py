@@ -4,8 +4,9 @@ One call runs a batch of trials of one object (one compiled model) on either rol
 1. contact: pull trials close the hand on the grasp (`primitives.grasp_controls`); push trials approach with the
    hand closed until the fingertips touch the contact point (`push_contact_controls`), over their own approach
    time (`push_approach_s`; a batch's grasps wait at their pre-grasp pose meanwhile), a back push stopping
-   `back_push_standoff` short of it (`push_depths`); with `push_touch_force` set the approach is a guarded move
-   (`sim/rollout.py`): the hand stops where its touch sensors first read that force, wherever the surface is;
+   `back_push_standoff` short of it (`push_depths`; 0 by default); with `push_touch_force` (0.5 N by default) the
+   approach is a guarded move (`sim/rollout.py`): the hand stops where its touch sensors first read that force,
+   wherever the surface is (a back push's hidden face, a perception error), instead of driving the part on;
 2. up to `segments` times: plan from where the grasp point is now to the goal under the current psi
    (`planner.replan`) in L = H x (segments left) equal steps, execute the first H (`primitives.path_controls`, at
    `speed`; so the last segment ends at the goal), record where the grasp point
@@ -53,16 +54,21 @@ class ExecuteConfig:
     # (`primitives.Timing.approach`, 0.25 s, peaking near 0.9 m/s). A closed hand that meets the part early (a back
     # push onto a face a panel's thickness nearer than the seen point, a perception error) kicks a door at that
     # speed and it coasts past the goal; the grasps' timing is unchanged (they wait at the pre-grasp pose instead).
-    # 1.25 s with the 2 cm back-push standoff below: validation push-door 76 -> 87 % (6 trials won, none lost of
-    # 54), push-drawer no trial lost (experiments/results/ablate_push/, session 11).
+    # 1.25 s with a 2 cm back-push standoff: validation push-door 76 -> 87 % (6 trials won, none lost of 54),
+    # push-drawer no trial lost (experiments/results/ablate_push/, session 11); the guard below then replaced the
+    # standoff.
     push_approach_s: float | None = 1.25
     grasp_approach_s: float | None = None  # the same for a grasp's approach (None: `Timing.approach`, as the labels)
     # A back push (approaching the seen surface from behind, `ProposalConfig.back_push_fraction`) meets the panel's
-    # hidden face, a thickness nearer than the seen point: its fingertips stop this much short of the seen point.
-    back_push_standoff: float = 0.02
-    # Touch force (N) that ends a push's approach (a guarded move: the hand holds where it touched); None: the
-    # approach runs to its target whatever it meets on the way.
-    push_touch_force: float | None = None
+    # hidden face, a thickness nearer than the seen point: its fingertips can stop this much short of the seen point.
+    # 0 since the guard below (session 12); 2 cm before it (validation push-door 80 -> 87 % with the 1.25 s approach).
+    back_push_standoff: float = 0.0
+    # Touch force (N) that ends a push's approach (a guarded move: the hand holds where its pads or palm first read
+    # it, `sim/rollout.py`); None: the approach runs to its target whatever it meets on the way. 0.5 N with no
+    # standoff: validation push-door 87 -> 89 % (54 trials), no door moved beyond the tolerance at contact (10 before)
+    # and no overshoot left (3 before); push-drawer 76 -> 76 % (25), its refit's axis error 8.5 -> 6.5 deg
+    # (experiments/results/ablate_push/ablate_push_guard*, session 12).
+    push_touch_force: float | None = 0.5
 
     def __post_init__(self):
         if self.push_touch_force is not None and not (math.isfinite(self.push_touch_force)
