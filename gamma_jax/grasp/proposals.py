@@ -30,6 +30,8 @@ at random about it; valid when the closed hand standing `push_standoff` back (an
 A `back_push_fraction` of them approach along +n instead: from behind the visible surface, onto the part's hidden
 face a panel's thickness behind the point (a camera that sees the inside of an open door sees only the face that
 pushing would open further; closing it needs the other face). Their sweep lies behind the surface, checked the same.
+With `push_edge_radius` > 0 a push contact must also lie inside its part's seen surface, not at an edge (the
+part's points around it in its tangent plane centred on it).
 Speed (`experiments/bench_proposals.py --config cpu`: valid grasps and pushes per part, CPU and wall seconds, the
 per-cloud checks and normals, the one-off compile per preset and point bucket): `experiments/results/proposals_cpu.md`
 and the `.json` beside it.
@@ -90,6 +92,14 @@ class ProposalConfig:
     free_space_tolerance: float = 0.02  # a palm sample this far behind its bin's nearest seen depth is occluded
     push_standoff: float = 0.005
     back_push_fraction: float = 0.5  # of push candidates approaching the surface's hidden side (along +n; see below)
+    # Edge test of push contacts (0: off): the part's points within this radius of the contact in its tangent plane
+    # (and within half of it off the plane) must number `push_support_points` and be centred on it, their mean
+    # offset under `push_edge_shift` x the radius. Fingertips pushing within ~1 cm of a panel's edge slide off it
+    # while the hand moves on (session 12's validation traces). A half-disc's centroid lies 0.42 r off its centre;
+    # 0.15 r rejects contacts within ~0.55 r of an edge.
+    push_edge_radius: float = 0.0
+    push_edge_shift: float = 0.15
+    push_support_points: int = 8
     seed_floor: float = 0.002  # seed weight of flat points (surface variation is ~0 on planes, up to 1/3)
     normal_neighbours: int = 16
     point_bucket: int = 2048  # clouds are padded to a multiple of this (fewer compiled programs)
@@ -117,6 +127,11 @@ class ProposalConfig:
             raise ValueError(f"ProposalConfig.free_space_bin must lie in (0, 0.5), got {self.free_space_bin}")
         if not 0.0 <= self.back_push_fraction <= 1.0:
             raise ValueError(f"ProposalConfig.back_push_fraction must lie in [0, 1], got {self.back_push_fraction}")
+        if not (np.isfinite(self.push_edge_radius) and self.push_edge_radius >= 0 and 0 < self.push_edge_shift < 1
+                and self.push_support_points >= 1):
+            raise ValueError(f"ProposalConfig push edge test: push_edge_radius must be >= 0 (0: off), push_edge_shift "
+                             f"in (0, 1), push_support_points >= 1; got {self.push_edge_radius}, "
+                             f"{self.push_edge_shift}, {self.push_support_points}")
         if self.num_grasps + self.num_pushes == 0:
             raise ValueError("ProposalConfig asks for no proposals (num_grasps = num_pushes = 0)")
         if self.min_width >= self.max_width:
@@ -303,12 +318,28 @@ def sample_pushes(key, cloud: SurfaceCloud, config: ProposalConfig) -> Proposals
         return ~jnp.any(cloud.valid & inside, axis=1)
 
     ok = _chunked(test, config.chunk, p, rotation)
+    if config.push_edge_radius > 0:
+        ok = ok & _chunked(lambda q, n: _push_support(cloud, q, n, config), config.chunk, p, cloud.normals[seeds])
     best = jnp.argsort(~ok, stable=True)[: config.num_pushes]
     index, count = seeds[best].astype(jnp.int32), best.shape[0]
     return Proposals(
         position=p[best], rotation=rotation[best], width=jnp.zeros(count), depth=jnp.zeros(count),
         contacts=jnp.stack([p[best], p[best]], 1), contact_index=jnp.stack([index, index], 1),
         alignment=jnp.ones((count, 2)), kind=jnp.full(count, int(ProposalKind.PUSH), jnp.int32), valid=ok[best])
+
+
+def _push_support(cloud: SurfaceCloud, contacts, normals, config: ProposalConfig):
+    """(C,) whether the part's points around each contact (C, 3) in the plane of its normal (C, 3) surround it:
+    enough of them within `push_edge_radius`, their mean tangent offset under `push_edge_shift` of the radius."""
+    radius = config.push_edge_radius
+    offset = cloud.points[None] - contacts[:, None]  # (C, N, 3)
+    along = jnp.einsum("cnk,ck->cn", offset, normals)
+    tangent = offset - along[..., None] * normals[:, None]
+    near = (cloud.valid & cloud.part)[None] & (jnp.linalg.norm(tangent, axis=-1) < radius) & (
+        jnp.abs(along) < radius / 2)
+    count = near.sum(axis=1)
+    shift = jnp.linalg.norm(jnp.sum(jnp.where(near[..., None], tangent, 0.0), axis=1), axis=-1) / jnp.maximum(count, 1)
+    return (count >= config.push_support_points) & (shift <= config.push_edge_shift * radius)
 
 
 def resolve_part_mask(num_points: int, part=None, labels=None) -> np.ndarray:

@@ -350,3 +350,21 @@ def test_back_pushes_reach_the_hidden_face_of_a_thin_panel():
     assert counts[0.5][0] >= 6 and counts[0.5][1] >= 6
     with pytest.raises(ValueError, match="back_push_fraction"):
         dataclasses.replace(CONFIG, back_push_fraction=1.5)
+
+
+def test_the_edge_test_keeps_pushes_off_a_panels_edges():
+    """A 30 x 30 cm plate (7.7 mm grid) seen from +z: without the edge test push contacts fall anywhere, edges
+    included; with a 3 cm support radius every valid one lies >= 1.2 cm inside the edges (the test's 0.15 r shift
+    bound rejects within ~0.55 r of an edge), and the interior keeps most of them."""
+    grid = np.linspace(-0.15, 0.15, 40)
+    points = np.stack(np.meshgrid(grid, grid), -1).reshape(-1, 2)
+    points = np.concatenate([points, np.zeros((len(points), 1))], 1) + np.array([0.0, 0.0, 0.8])
+    config = dataclasses.replace(CONFIG, num_grasps=0, num_pushes=64, push_candidates=256)
+    edge_gap = lambda p: 0.15 - np.max(np.abs(p[:, :2]), axis=1)  # noqa: E731
+    free = _valid(propose(jax.random.key(2), points, config), gt.ProposalKind.PUSH)
+    guarded = _valid(propose(jax.random.key(2), points, dataclasses.replace(config, push_edge_radius=0.03)),
+                     gt.ProposalKind.PUSH)
+    assert np.min(edge_gap(free.position)) < 0.005  # some pushes sit on the rim
+    assert len(guarded.position) >= 32 and np.min(edge_gap(guarded.position)) >= 0.012
+    with pytest.raises(ValueError, match="push edge test"):
+        dataclasses.replace(CONFIG, push_edge_radius=-0.01)
