@@ -253,6 +253,8 @@ def main() -> None:
     parser.add_argument("--tasks", default="push-door,pull-door,push-drawer,pull-drawer")
     parser.add_argument("--back-push-fraction", type=float, default=None,
                         help="override ProposalConfig.back_push_fraction of the benchmark's proposals")
+    parser.add_argument("--push-edge-radius", type=float, default=None,
+                        help="override ProposalConfig.push_edge_radius (the push contacts' edge test; 0: off)")
     parser.add_argument("--out", required=True)
     parser.add_argument("--cache", default=None, help="folder for each object's prepared trials (reused if there)")
     args = parser.parse_args()
@@ -264,6 +266,9 @@ def main() -> None:
     if args.back_push_fraction is not None:
         config = dataclasses.replace(config, proposal=dataclasses.replace(
             config.proposal, back_push_fraction=args.back_push_fraction))
+    if args.push_edge_radius is not None:
+        config = dataclasses.replace(config, proposal=dataclasses.replace(
+            config.proposal, push_edge_radius=args.push_edge_radius))
     tasks = parse_tasks(args.tasks)
     specs = split_objects(configs.get("data", "gpu"), args.split)
     results = {v: [] for v in args.variants}
@@ -276,7 +281,9 @@ def main() -> None:
                                          GripperConfig.cpu())
             diagonal = 2 * gscene.scene.radius
             cached = None if not args.cache else (
-                Path(args.cache) / f"{spec.name}_{args.tasks}_{args.trials}_{args.seed}_{args.back_push_fraction}.json")
+                Path(args.cache) / (f"{spec.name}_{args.tasks}_{args.trials}_{args.seed}_{args.back_push_fraction}"
+                                    + ("" if args.push_edge_radius is None else f"_edge{args.push_edge_radius}")
+                                    + ".json"))
             if cached is not None and cached.exists():
                 prepared = load_prepared(cached)
             else:
