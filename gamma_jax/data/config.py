@@ -30,7 +30,9 @@ class DataConfig:
     `object_variety` is the procedural generator's variety level for the training categories of every split
     (gamma_jax.objects.procedural.VARIETY_LEVELS): 0, the default, is the original generator, byte for byte (the
     test splits and Table I); 1 adds horizontally hinged doors and unequal drawer stacks. The unseen categories are
-    always generated at level 0.
+    always generated at level 0. `closed_fraction` / `closed_span`: the share of joints drawn nearly closed, from the
+    bottom `closed_span` of their range (`gamma_jax.sim.scene.sample_states`; 0, the default, is the paper's uniform
+    states).
     """
 
     name: str
@@ -40,8 +42,14 @@ class DataConfig:
     render: RenderConfig
     seed: int = 20240
     object_variety: int = 0
+    closed_fraction: float = 0.0
+    closed_span: float = 0.1
 
     def __post_init__(self):
+        if isinstance(self.closed_fraction, bool) or not 0.0 <= self.closed_fraction <= 1.0:
+            raise ValueError(f"closed_fraction must lie in [0, 1], got {self.closed_fraction!r}")
+        if isinstance(self.closed_span, bool) or not 0.0 < self.closed_span <= 1.0:
+            raise ValueError(f"closed_span must lie in (0, 1], got {self.closed_span!r}")
         from gamma_jax.objects.procedural import VARIETY_LEVELS
 
         if self.object_variety not in VARIETY_LEVELS:

@@ -34,11 +34,13 @@ def object_key(seed: int) -> jax.Array:
 
 
 def render_scene(scene: Scene, key: jax.Array, states: int, views: int, render: RenderConfig,
-                 joint_states: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """`states` joint states (uniform in the limits, or the given `joint_states`) x `views` cameras each."""
+                 joint_states: np.ndarray | None = None, closed_fraction: float = 0.0,
+                 closed_span: float = 0.1) -> dict[str, np.ndarray]:
+    """`states` joint states (uniform in the limits with `sample_states`' share of nearly closed joints, or the
+    given `joint_states`) x `views` cameras each."""
     k_states, k_views = jax.random.split(key)
     if joint_states is None:
-        joint_states = np.asarray(sample_states(k_states, scene, states))
+        joint_states = np.asarray(sample_states(k_states, scene, states, closed_fraction, closed_span))
     else:
         check_states(scene, joint_states)
     per_sample = jnp.repeat(jnp.asarray(joint_states, jnp.float32), views, axis=0)
@@ -95,7 +97,8 @@ def generate_split(config: DataConfig, split: str, out_dir: str | os.PathLike, *
     bar = tqdm(converted, total=len(todo), desc=f"{split}", unit="obj", disable=not progress, dynamic_ncols=True)
     for spec, xml_path in bar:
         scene = build_scene(xml_path)
-        arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render)
+        arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render,
+                              closed_fraction=config.closed_fraction, closed_span=config.closed_span)
         meta = {"object": spec.name, "category": spec.category, "split": split, "source": "procedural",
                 "seed": np.int64(spec.seed), "diagonal": np.float64(2 * scene.radius)}
         write_shard(shard_path(out_dir, spec), arrays, meta)

@@ -45,7 +45,8 @@ def render_pool(config: DataConfig, split: str, *, limit: int | None = None, wor
                    dynamic_ncols=True)
         for spec, xml_path in bar:
             scene = build_scene(xml_path)
-            arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render)
+            arrays = render_scene(scene, object_key(spec.seed), config.states, config.views, config.render,
+                                  closed_fraction=config.closed_fraction, closed_span=config.closed_span)
             samples = arrays["points"].shape[0]
             arrays.update(category=np.full(samples, spec.category), object=np.full(samples, spec.name),
                           split=np.full(samples, split), diagonal=np.full(samples, 2 * scene.radius))

@@ -125,9 +125,21 @@ def _object_bounds(model, data, object_geom) -> tuple[np.ndarray, np.ndarray]:
     return np.min(lows, axis=0), np.max(highs, axis=0)
 
 
-def sample_states(key: jax.Array, scene: Scene, count: int) -> jax.Array:
-    """(count, nq) joint states drawn uniformly within each joint's range (the paper's protocol)."""
+def sample_states(key: jax.Array, scene: Scene, count: int, closed_fraction: float = 0.0,
+                  closed_span: float = 0.1) -> jax.Array:
+    """(count, nq) joint states drawn uniformly within each joint's range (the paper's protocol). With
+    `closed_fraction` > 0, each joint independently has that chance of being drawn from the bottom `closed_span` of
+    its range instead (nearly closed: where the manipulation protocol starts most pulls, and where a part is hardest
+    to see). `closed_fraction` 0 gives the paper's states, bit for bit."""
+    if not 0.0 <= closed_fraction <= 1.0:
+        raise ValueError(f"closed_fraction must lie in [0, 1], got {closed_fraction!r}")
+    if not 0.0 < closed_span <= 1.0:
+        raise ValueError(f"closed_span must lie in (0, 1], got {closed_span!r}")
     u = jax.random.uniform(key, (count, scene.model.nq))
+    if closed_fraction > 0.0:
+        k_pick, k_near = jax.random.split(jax.random.fold_in(key, 1))
+        near = closed_span * jax.random.uniform(k_near, u.shape)
+        u = jnp.where(jax.random.uniform(k_pick, u.shape) < closed_fraction, near, u)
     return jnp.asarray(scene.state_low) + u * jnp.asarray(scene.state_high - scene.state_low)
 
 

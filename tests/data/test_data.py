@@ -56,6 +56,24 @@ def test_paper_scale_preset():
         get_config("tpu")
 
 
+def test_nearly_closed_share_reaches_the_rendered_states(tmp_path):
+    """DataConfig.closed_fraction is validated and reaches the states render_pool draws: with all joints nearly
+    closed, every rendered joint value lies in the bottom closed_span of its range."""
+    from gamma_jax.data.online import render_pool
+
+    with pytest.raises(ValueError, match="closed_fraction"):
+        dataclasses.replace(tiny_config(), closed_fraction=-0.1)
+    with pytest.raises(ValueError, match="closed_span"):
+        dataclasses.replace(tiny_config(), closed_span=1.5)
+    cfg = dataclasses.replace(tiny_config(), closed_fraction=1.0, closed_span=0.05)
+    arrays = render_pool(cfg, "train", limit=1, progress=False, workers=0)
+    low, high = arrays["part_range"][..., 0], arrays["part_range"][..., 1]
+    assert np.isfinite(low).all()
+    values = arrays["part_state"]
+    assert ((values - low) <= 0.05 * (high - low) + 1e-6).all()
+    assert ((values - low) >= -1e-6).all()
+
+
 def test_generation_resumes_and_repairs(tmp_path):
     cfg = tiny_config()
     out = tmp_path / "train"

@@ -230,6 +230,28 @@ def test_states_outside_limits_are_rejected(scene):
     check_states(scene, np.asarray(sample_states(jax.random.key(0), scene, 4)))
 
 
+def test_nearly_closed_states_follow_their_share(scene):
+    """closed_fraction 0 is the uniform draw bit for bit; 0.5 puts about half of each joint's states (and all of
+    the extra ones) in the bottom closed_span of its range, still within the limits; bad values are refused."""
+    key = jax.random.key(11)
+    uniform = np.asarray(sample_states(key, scene, 2000))
+    np.testing.assert_array_equal(np.asarray(sample_states(key, scene, 2000, 0.0)), uniform)
+    mixed = np.asarray(sample_states(key, scene, 2000, 0.5, 0.1))
+    check_states(scene, mixed)
+    low, high = scene.state_low, scene.state_high
+    bottom = (mixed - low) <= 0.1 * (high - low) + 1e-9
+    moved = mixed != uniform
+    for j in range(scene.model.nq):
+        share = bottom[:, j].mean()
+        assert 0.5 < share < 0.6, (j, share)  # 0.5 drawn near closed + 10 % of the uniform half
+        assert bottom[moved[:, j], j].all()  # every redrawn state lies in the bottom span
+        assert 0.4 < moved[:, j].mean() < 0.6
+    with pytest.raises(ValueError, match="closed_fraction"):
+        sample_states(key, scene, 4, 1.5)
+    with pytest.raises(ValueError, match="closed_span"):
+        sample_states(key, scene, 4, 0.5, 0.0)
+
+
 @pytest.mark.parametrize("num_points", [512, 4000])  # 4000 > the object's pixels: every ray cast, then filled
 def test_stopping_at_enough_hits_changes_nothing(scene, num_points):
     """Casting rays in selection order and stopping at N hits gives exactly the points and labels of a full cast."""
