@@ -255,6 +255,8 @@ def main() -> None:
                         help="override ProposalConfig.back_push_fraction of the benchmark's proposals")
     parser.add_argument("--push-edge-radius", type=float, default=None,
                         help="override ProposalConfig.push_edge_radius (the push contacts' edge test; 0: off)")
+    parser.add_argument("--push-lead-weight", type=float, default=None,
+                        help="override ManipBenchConfig.push_lead_weight (drawer pushes prefer the leading face)")
     parser.add_argument("--out", required=True)
     parser.add_argument("--cache", default=None, help="folder for each object's prepared trials (reused if there)")
     args = parser.parse_args()
@@ -269,6 +271,8 @@ def main() -> None:
     if args.push_edge_radius is not None:
         config = dataclasses.replace(config, proposal=dataclasses.replace(
             config.proposal, push_edge_radius=args.push_edge_radius))
+    if args.push_lead_weight is not None:
+        config = dataclasses.replace(config, push_lead_weight=args.push_lead_weight)
     tasks = parse_tasks(args.tasks)
     specs = split_objects(configs.get("data", "gpu"), args.split)
     results = {v: [] for v in args.variants}
@@ -283,6 +287,7 @@ def main() -> None:
             cached = None if not args.cache else (
                 Path(args.cache) / (f"{spec.name}_{args.tasks}_{args.trials}_{args.seed}_{args.back_push_fraction}"
                                     + ("" if args.push_edge_radius is None else f"_edge{args.push_edge_radius}")
+                                    + ("" if args.push_lead_weight is None else f"_lead{args.push_lead_weight}")
                                     + ".json"))
             if cached is not None and cached.exists():
                 prepared = load_prepared(cached)

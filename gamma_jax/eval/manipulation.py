@@ -37,9 +37,14 @@ VARIANTS = ("full", "no-affordance", "no-adaptation", "oracle")
 class ManipBenchConfig:
     trials: int = 5  # per task and object (the paper's count)
     min_iou: float = 0.3  # the estimated part must overlap the target part this much
+    push_lead_weight: float = 0.0  # drawer pushes: weight of the leading face in affordance.push_prior
     proposal: ProposalConfig = ProposalConfig(num_grasps=128, grasp_candidates=1024, num_pushes=64,
                                               push_candidates=256)
     execute: ExecuteConfig = ExecuteConfig()
+
+    def __post_init__(self):
+        if not 0.0 <= self.push_lead_weight <= 1.0:
+            raise ValueError(f"ManipBenchConfig.push_lead_weight must lie in [0, 1], got {self.push_lead_weight!r}")
 
     @classmethod
     def cpu(cls) -> "ManipBenchConfig":
@@ -144,7 +149,8 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
                                          predictor.net_config.input_frame,
                                          config.proposal) if scorer is not None else None
     else:
-        scores = affordance.push_prior(proposals, part.joint_type, part.axis, part.origin, task.direction)
+        scores = affordance.push_prior(proposals, part.joint_type, part.axis, part.origin, task.direction,
+                                       config.push_lead_weight)
     index = affordance.choose(scores, valid, rng)
     if index is None:
         return PreparedTrial({**record, "failure": "no valid proposal"}, arrays, estimate, part, proposals, scores)

@@ -54,15 +54,26 @@ def scorer_inputs(points: np.ndarray, outputs, part, proposals, up: np.ndarray, 
         local=np.asarray(local, np.float32))
 
 
-def push_prior(proposals, joint_type: int, axis, origin, direction: int) -> np.ndarray:
-    """(K,) push scores in [0, 1]: approach alignment with the part's motion under `direction` times lever arm."""
+def push_prior(proposals, joint_type: int, axis, origin, direction: int, lead_weight: float = 0.0) -> np.ndarray:
+    """(K,) push scores in [0, 1]: approach alignment with the part's motion under `direction` times lever arm.
+
+    A prismatic part has no lever arm, so every contact on its front ties; with `lead_weight` w > 0 its score is
+    alignment x (1 - w + w x lead), lead in [0, 1] the contact's position against the push (1: the part's leading
+    face, farthest upstream). A segment that merged an open drawer with a closed neighbour then pushes the open
+    drawer's front, not the closed one (which cannot move in)."""
+    if not 0.0 <= lead_weight <= 1.0:
+        raise ValueError(f"push_prior: lead_weight must lie in [0, 1], got {lead_weight!r}")
     contact = np.asarray(proposals.position, np.float64)
     approach = np.asarray(proposals.rotation, np.float64)[:, :, 2]
     tangent = np.asarray(motion_tangent(np.full(len(contact), int(joint_type)), np.broadcast_to(axis, contact.shape),
                                         np.broadcast_to(origin, contact.shape), contact), np.float64)
     alignment = np.clip(np.sum(approach * tangent, -1) * np.sign(direction), 0.0, 1.0)
     if int(joint_type) != JointType.REVOLUTE:
-        return alignment
+        if lead_weight == 0.0 or len(contact) == 0:
+            return alignment
+        upstream = -np.sign(direction) * (contact @ (np.asarray(axis, np.float64) / np.linalg.norm(axis)))
+        lead = (upstream - upstream.min()) / max(float(np.ptp(upstream)), 1e-9)
+        return alignment * (1.0 - lead_weight + lead_weight * lead)
     unit = np.asarray(axis, np.float64) / np.linalg.norm(axis)
     arm = contact - np.asarray(origin, np.float64)
     arm = np.linalg.norm(arm - (arm @ unit)[:, None] * unit, axis=1)
