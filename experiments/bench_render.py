@@ -108,14 +108,14 @@ def main() -> None:
               "points": args.points, "chunk": args.chunk, "repeats": args.repeats, "device": device,
               "host": platform.processor() or platform.machine(), "commit": git_commit(),
               "date": datetime.date.today().isoformat(), "jax": jax.__version__, "mujoco": mujoco.__version__,
-              "rows": rows}
+              "command": "python " + " ".join(["experiments/bench_render.py", *sys.argv[1:]]), "rows": rows}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = "render_benchmark" + (f"_{args.tag}" if args.tag else "")
     (out / f"{stem}.json").write_text(json.dumps(record, indent=1))
     lines = [f"# Labelled clouds per second ({args.size}x{args.size} rays -> {args.points} labelled points)", "",
              f"Device: {device}; date {record['date']}; commit {record['commit']}; median of {args.repeats} calls "
-             "after a warm-up call.", "", "Command: `python " + " ".join(["experiments/bench_render.py", *sys.argv[1:]]) + "`", "",
+             "after a warm-up call.", "", f"Command: `{record['command']}`", "",
              "| object | geoms (meshes / triangles) | max planes | backend | batch | clouds/s | first call s |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
