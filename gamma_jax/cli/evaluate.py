@@ -18,7 +18,7 @@ def modeling(args: argparse.Namespace) -> int:
                              states=args.states,
                              views=args.views, seed=args.seed, render=preset(args, "render", args.config),
                              sensor=preset(args, "sensor", args.sensor), infer_config=preset(args, "infer", args.infer),
-                             cache_dir=args.cache_dir)
+                             cache_dir=args.cache_dir, command=args.command_line)
     print_json({"out": args.out, "average": results["average"]}, indent=1)
     return 0
 

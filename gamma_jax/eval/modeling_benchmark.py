@@ -84,15 +84,18 @@ def evaluate_and_report(samples: list[dict], predict_fn: Callable, out_json: str
 
 def run_on_folders(object_dirs: Sequence[str | Path], predictor, out_json: str | Path, *, states: int, views: int,
                    seed: int, render: RenderConfig, sensor: SensorConfig = SensorConfig.off(),
-                   infer_config: InferConfig = InferConfig(), cache_dir=None) -> dict:
+                   infer_config: InferConfig = InferConfig(), cache_dir=None, command: str | None = None) -> dict:
     """`gamma-jax eval modeling`: the benchmark on any object folders, grouped by their categories. Clouds are
-    resampled to the point count the network was trained on (PointNet++ radii assume that density)."""
+    resampled to the point count the network was trained on (PointNet++ radii assume that density). `command`, when
+    given, is recorded in the config (the line that reruns it)."""
     render = dataclasses.replace(render, num_points=predictor.net_config.num_points)
     samples = with_sensor(folder_samples(object_dirs, states, views, seed, render, cache_dir=cache_dir), sensor, seed)
     config = {"objects": [str(d) for d in object_dirs], "states": states, "views": views,
               "render": dataclasses.asdict(render), "sensor": dataclasses.asdict(sensor),
               "checkpoint": predictor.source,
               "permutations": getattr(predictor, "permutations", 1)}
+    if command:
+        config["command"] = command
     return evaluate_and_report(samples, predictor, out_json, config=config, seed=seed, infer_config=infer_config)
 
 

@@ -126,6 +126,7 @@ def test_predict_and_eval_commands(folders, checkpoint, tmp_path, capsys):
                  "cpu", "--checkpoint", str(checkpoint), "--out", str(out)]) == 0
     record = json.loads(out.read_text())
     assert set(record["per_category"]) == {"microwave"} and record["n_clouds"] == 1
+    assert record["config"]["command"].startswith("gamma-jax eval modeling --objects ")  # the line that reruns it
 
 
 def test_demo_runs_the_pipeline(checkpoint, tmp_path, capsys):
