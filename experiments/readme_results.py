@@ -139,9 +139,9 @@ def r_compare(L, f=f"{RESULTS}/compare_checkpoints/compare.json"):
 
 
 def r_stage4(L, folder=f"{RESULTS}/stage4_variety/compare"):
-    files = [f"{folder}/variety_0/compare.json", f"{folder}/variety_1/compare.json", f"{folder}/real_partnet_stage4.json",
-             f"{RESULTS}/modeling/real_partnet.json"]
-    v0, v1, real4, real3 = (L(f) for f in files)
+    files = [f"{folder}/variety_0/compare.json", f"{folder}/variety_1/compare.json", f"{folder}/real_partnet_stage3.json",
+             f"{folder}/real_partnet_stage4.json"]
+    v0, v1, real3, real4 = (L(f) for f in files)
     pair = arrow
     real = {k: arrow([real3["average"], real4["average"]], k) for k in ("ap75", "type_acc", "axis_err_deg")}
     return ("stage 4 (generator variety 1, 640 objects; shipped since session 8: see its README)", files,
@@ -261,6 +261,17 @@ def r_diagnose(L, f=f"{RESULTS}/diagnose_modeling/diagnose.json"):
             f"{net['origin_err_norm']:.1f} near-axis")
 
 
+def r_closed(L, f=f"{RESULTS}/diagnose_closed_parts/closed_parts.json"):
+    rec = L(f)
+    t = rec["table"]
+    found = lambda kind, lo, hi: [r["found"] for r in t.values() if r["type"] == kind and lo <= r["fraction"] <= hi]  # noqa: E731
+    span = lambda v: f"{min(v):.0f} %" if round(min(v)) == round(max(v)) else f"{min(v):.0f}-{max(v):.0f} %"  # noqa: E731
+    return ("parts found by opening (why pulls fail in perception)", [f],
+            f"{rec['objects']} validation objects: drawers open under a tenth of their range found (IoU >= 0.5) in "
+            f"{span(found('prismatic', 0, 0.1))} of clouds, open half or more in {span(found('prismatic', 0.5, 1))}; "
+            f"doors {span(found('revolute', 0, 0.1))} against {span(found('revolute', 0.5, 1))}")
+
+
 def r_latency(L, where, name):
     f = f"{RESULTS}/{where}/latency.json"
     m = L(f)["modes"][0]
@@ -280,7 +291,7 @@ def r_frames(L):
 
 SUMMARY = [r_render_cpu, r_render_gpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
            r_compare, r_stage4, r_permutations, r_scorer, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
-           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose,
+           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed,
            lambda L: r_latency(L, "latency_h100", "one H100"), lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            r_frames]
 UNRECORDED = [  # results with no machine-readable record: named, never quoted
