@@ -64,12 +64,39 @@ def vector_loss(pred, target, weights):
     return _weighted_mean(l1, weights) - _weighted_mean(cosine, weights)
 
 
-def articulation_loss(output, targets, *, seg_only: bool = False, valid=None):
+def separation_loss(points, pred_offset, target_offset, instance, weights, margin: float, max_parts: int = 32):
+    """Mean over moving points of a triplet hinge on their centroid votes: each vote `p + offset` should lie nearer
+    its own part's true centroid than any other part's of the cloud, by `margin` (normalised units).
+
+    The clustering runs DBSCAN on these votes, so a vote that drifts toward a neighbour's centroid chains two parts
+    into one (stacked drawers, French doors). The offset loss pulls each vote to its centroid but is blind to where
+    the neighbours are; this term pushes away from them only where a vote comes within `margin`. Points (B, N, 3),
+    offsets (B, N, 3) normalised, instance (B, N) int (0 static, k part), weights (B, N) (0: ignored, as the
+    static points). Centroids come from the targets (no gradient); parts numbered above `max_parts` are left out.
+    Zero for a cloud with fewer than two parts."""
+    keep = weights[..., None] > 0
+    votes = jnp.where(keep, points + pred_offset, 0.0)
+    centres_at = jax.lax.stop_gradient(jnp.where(keep, points + target_offset, 0.0))
+    member = jax.nn.one_hot(instance, max_parts + 1, dtype=votes.dtype)[..., 1:] * weights[..., None]  # (B, N, K)
+    count = jnp.sum(member, axis=1)  # (B, K)
+    centres = jnp.einsum("bnk,bnd->bkd", member, centres_at) / jnp.maximum(count, 1.0)[..., None]
+    distance = _safe_norm(votes[:, :, None, :] - centres[:, None, :, :])  # (B, N, K)
+    own = jnp.sum(distance * member, axis=-1)
+    others = (count[:, None, :] > 0) & (member == 0)
+    hinge = jnp.where(others, jax.nn.relu(margin + own[..., None] - distance), 0.0)
+    per_point = jnp.sum(hinge, axis=-1) / jnp.maximum(jnp.sum(others, axis=-1), 1)
+    counted = weights * (jnp.sum(member, axis=-1) > 0) * jnp.any(others, axis=-1)
+    return _weighted_mean(per_point, counted)
+
+
+def articulation_loss(output, targets, *, seg_only: bool = False, valid=None, points=None,
+                      separation_weight: float = 0.0, separation_margin: float = 0.1):
     """(total loss, metrics) of a NetOutput against ArticulationTargets (or PointLabels: the same fields).
 
     Total = focal + dice (+ offset + projection + direction unless `seg_only`, the authors' first epochs). The
     metrics always hold every part, the segmentation accuracy over valid points, the accuracy over moving points
-    and the fraction of moving points.
+    and the fraction of moving points. With `separation_weight` > 0 (off: the authors' loss) the total adds that
+    times `separation_loss` of the centroid votes, which needs the normalised `points` and `targets.instance`.
     """
     labels = jnp.asarray(targets.cls).astype(jnp.int32)
     weights = jnp.ones(labels.shape, jnp.float32) if valid is None else jnp.asarray(valid).astype(jnp.float32)
@@ -83,12 +110,21 @@ def articulation_loss(output, targets, *, seg_only: bool = False, valid=None):
     projection = vector_loss(output.projection, targets.projection, moving)
     direction = vector_loss(output.direction, targets.direction, moving)
     total = seg if seg_only else seg + offset + projection + direction
+    extra = {}
+    if separation_weight > 0:
+        if points is None or not hasattr(targets, "instance"):
+            raise ValueError("articulation_loss: separation_weight > 0 needs the points and targets with an instance "
+                             "field (PointLabels)")
+        separation = separation_loss(points, output.offset, targets.offset, targets.instance, moving,
+                                     separation_margin)
+        extra["separation_loss"] = separation
+        total = total if seg_only else total + separation_weight * separation
 
     correct = (jnp.argmax(logits, axis=-1) == labels).astype(jnp.float32)
     metrics = {
         "loss": total, "seg_loss": seg, "focal_loss": focal, "dice_loss": dice, "offset_loss": offset,
         "projection_loss": projection, "direction_loss": direction,
         "accuracy": _weighted_mean(correct, weights), "moving_accuracy": _weighted_mean(correct, moving),
-        "moving_fraction": _weighted_mean(labels != 0, weights),
+        "moving_fraction": _weighted_mean(labels != 0, weights), **extra,
     }
     return total, metrics

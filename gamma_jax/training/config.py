@@ -58,8 +58,13 @@ class TrainConfig:
     keep_checkpoints: int = 3
     seed: int = 0
     init_from: str | None = None
+    separation_weight: float = 0.0  # weight of model.losses.separation_loss (0: the authors' loss)
+    separation_margin: float = 0.1  # its margin, normalised units (DBSCAN's eps is 0.075)
 
     def __post_init__(self):
+        if self.separation_weight < 0 or self.separation_margin <= 0:
+            raise ValueError(f"separation_weight must be >= 0 and separation_margin > 0, got "
+                             f"{self.separation_weight} and {self.separation_margin}")
         for name in ("batch_size", "epochs", "checkpoint_every", "keep_checkpoints"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -38,10 +38,11 @@ def tiny_train_config(data_dirs, **changes):
     return dataclasses.replace(base, **changes)
 
 
-def two_train_steps(data_dirs, devices=None) -> dict:
-    """Two train steps of the tiny config from a fresh state, data-parallel over `devices` (default: all): the
-    losses, where the batch and the state live, and the parameters' absolute sum. The sharded-training test runs
-    it on one device in the test process and on two in a subprocess."""
+def two_train_steps(data_dirs, devices=None, **changes) -> dict:
+    """Two train steps of the tiny config (with `changes` to it) from a fresh state, data-parallel over `devices`
+    (default: all): the losses, the names of the metrics, where the batch and the state live, and the parameters'
+    absolute sum. The sharded-training test runs it on one device in the test process and on two in a
+    subprocess."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -50,7 +51,7 @@ def two_train_steps(data_dirs, devices=None) -> dict:
     from gamma_jax.model.network import ArticulationNet
     from gamma_jax.training.step import Parallel, create_state, make_optimizer, make_train_step
 
-    config = tiny_train_config(data_dirs)
+    config = tiny_train_config(data_dirs, **changes)
     data = load_dataset(data_dirs["train"])
     model, tx = ArticulationNet(tiny_net()), make_optimizer(config, 8)
     batches = list(epoch_batches(data, 4, config.seed, 0))[:2]
@@ -63,7 +64,7 @@ def two_train_steps(data_dirs, devices=None) -> dict:
         state, metrics = step(state, placed, jax.device_put(jax.random.key(1), parallel.replicated),
                               jax.device_put(np.asarray(False), parallel.replicated))
         losses.append(float(metrics["loss"]))
-    return {"losses": losses, "batch_devices": len(placed.points.sharding.device_set),
+    return {"losses": losses, "metrics": sorted(metrics), "batch_devices": len(placed.points.sharding.device_set),
             "shard_rows": sorted({s.data.shape[0] for s in placed.points.addressable_shards}),
             "param_devices": len(jax.tree.leaves(state.params)[0].sharding.device_set),
             "params": float(sum(jnp.sum(jnp.abs(p)) for p in jax.tree.leaves(state.params)))}

@@ -259,12 +259,21 @@ def test_data_parallel_over_two_devices_matches_one(tiny_data):
     assert result["devices"] == 2
     one, two = two_train_steps(tiny_data, jax.devices()[:1]), result["two"]
     assert one["batch_devices"] == 1 and one["shard_rows"] == [4]
+    assert "separation_loss" not in one["metrics"]  # the authors' loss unless asked
     assert two["batch_devices"] == 2 and two["shard_rows"] == [2]  # each device holds half the batch
     assert two["param_devices"] == 2  # the state is replicated
     assert all(np.isfinite(two["losses"]))
     np.testing.assert_allclose(two["losses"], one["losses"], rtol=1e-4)
     assert two["params"] == pytest.approx(one["params"], rel=1e-5)
     assert "batch size 3 does not divide over 2 devices" in result["error"]
+
+
+def test_the_separation_term_trains_when_asked(tiny_data):
+    """separation_weight > 0 adds the centroid-vote separation term to the training step (a metric of its own,
+    finite losses); the default step has no such term."""
+    result = two_train_steps(tiny_data, jax.devices()[:1], separation_weight=0.5)
+    assert "separation_loss" in result["metrics"] and all(np.isfinite(result["losses"]))
+    assert np.isfinite(result["params"])
 
 
 def test_presets_round_trip_through_json_and_schedule_warms_up_then_decays():
