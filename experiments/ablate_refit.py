@@ -227,7 +227,8 @@ def run_variant(name, gscene, engine, prepared, config, diagonal):
                          "contact_value": round(float(done.contact_value[b]), 4),
                          "value_per_segment": [round(float(v), 4) for v in done.segment_values[b]],
                          "opening_at_end": round(float(done.opening_at_end[b]), 5),
-                         "touch_step": int(done.touch_step[b])})
+                         "touch_step": int(done.touch_step[b]),
+                         "part": int(record["part"]), "contact_part": record.get("contact_part")})
     return rows
 
 

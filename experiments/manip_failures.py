@@ -46,7 +46,8 @@ def main() -> None:
     lines = ["# Why the trials failed", "",
              "`python experiments/manip_failures.py --results " + args.results + "` over the records below "
              "(classes: `gamma_jax/eval/failures.py`; `lost grip` needs records that hold the finger gap, written "
-             "from 2026-12-17 on).", ""]
+             "from 2026-12-17 on; `contact on another part` needs records that hold the contact's part, written "
+             "from session 13 on: older records count 0 there).", ""]
     lines += markdown(tables)
     lines += ["", "| record | commit | device |", "|---|---|---|"]
     lines += [f"| {name} | `{s['commit']}` | {s['device']} |" for name, s in sources.items()]

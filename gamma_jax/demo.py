@@ -211,6 +211,7 @@ def _run_trial(clock, config: DemoConfig, out: Path, obj, name: str, xml_path, s
         if record["failure"]:
             return {**sections, "grasp": {"skipped": record["failure"]},
                     "manipulation": {"skipped": record["failure"]}}
+        trial["contact_part"] = record["contact_part"]  # the true part under the chosen contact (-1: the body)
         clock.start("execute")
         done = execute_prepared(gscene, engine, [(setup, record)], "full", config.manip, diagonal)
     finally:

@@ -46,6 +46,7 @@ def test_demo_runs_the_whole_pipeline(tmp_path):
     assert not bad
     assert written["prediction"]["parts_found"] >= 1
     assert written["trial"]["task"] == "pull-door" and written["trial"]["joint_type"] == "revolute"
+    assert written["trial"]["contact_part"] == written["trial"]["part"]  # the grasp is on the door to be opened
     grasp, manipulation = written["grasp"], written["manipulation"]
     assert grasp["num_valid_grasps"] >= 1 and 0.0 <= grasp["score"] <= 1.0 and grasp["score_rank"] == 1
     assert len(manipulation["refits"]) == CHEAP.manip.execute.segments + 1

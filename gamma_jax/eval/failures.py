@@ -12,7 +12,10 @@ Classes, in the order they are tested (a trial gets the first that applies):
 - `overshoot`: it passed the goal by more than the tolerance;
 - `undershoot`: it moved toward the goal but stopped short of the tolerance.
 `contact_moved` (a flag beside the class, for records that hold `contact_value`): closing the hand or touching the
-part moved it by more than the tolerance before the first segment.
+part moved it by more than the tolerance before the first segment. `on_other_part` (a flag, for records that hold
+`contact_part`, written from 2026-12-17 on): the chosen contact's cloud point belongs to another part or the body,
+not the target: the estimated part that was manipulated had taken in a neighbour (a segmentation failure, even when
+the class says `no motion`).
 """
 
 from __future__ import annotations
@@ -60,26 +63,34 @@ def contact_moved(record: dict) -> bool:
     return abs(float(record["contact_value"]) - float(record["start"])) > SUCCESS_TOLERANCE * float(record["delta"])
 
 
+def on_other_part(record: dict) -> bool:
+    """Whether the trial's chosen contact lies on a part other than the target (False when unknown or not run)."""
+    if record.get("contact_part") is None or record.get("failure"):
+        return False
+    return int(record["contact_part"]) != int(record["part"])
+
+
 def failure_table(trials: list[dict]) -> dict:
-    """{task: {class: count, ..., "n": trials, "contact_moved": count}} over the given trial records."""
+    """{task: {class: count, ..., "n": trials, "contact_moved": count, "other_part": count}} over the records."""
     table: dict[str, Counter] = {}
     for record in trials:
         counts = table.setdefault(record["task"], Counter())
         counts[classify_trial(record)] += 1
         counts["n"] += 1
         counts["contact_moved"] += int(contact_moved(record))
-    return {task: {name: int(counts.get(name, 0)) for name in (*CLASSES, "n", "contact_moved")}
+        counts["other_part"] += int(on_other_part(record))
+    return {task: {name: int(counts.get(name, 0)) for name in (*CLASSES, "n", "contact_moved", "other_part")}
             for task, counts in table.items()}
 
 
 def markdown(tables: dict[str, dict]) -> list[str]:
     """Rows of one markdown table: a row per (record name, task), a column per class."""
-    lines = ["| record | task | trials | " + " | ".join(CLASSES) + " | moved at contact |",
-             "|---|---|---|" + "---|" * len(CLASSES) + "---|"]
+    lines = ["| record | task | trials | " + " | ".join(CLASSES) + " | moved at contact | contact on another part |",
+             "|---|---|---|" + "---|" * len(CLASSES) + "---|---|"]
     for name, table in tables.items():
         for task in TASKS:
             if task in table:
                 row = table[task]
                 lines.append(f"| {name} | {task} | {row['n']} | " + " | ".join(str(row[c]) for c in CLASSES)
-                             + f" | {row['contact_moved']} |")
+                             + f" | {row['contact_moved']} | {row['other_part']} |")
     return lines

@@ -155,6 +155,8 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
     if index is None:
         return PreparedTrial({**record, "failure": "no valid proposal"}, arrays, estimate, part, proposals, scores)
     chosen = take(proposals, np.array([index]))
+    # the true part under the chosen contact's cloud point (-1: the body): another part means the estimate merged it
+    contact_part = int(np.asarray(arrays["instance"][0])[int(np.asarray(chosen.contact_index)[0, 0])]) - 1
     rotation = rotation_wc @ np.asarray(chosen.rotation[0], np.float64)
     if task.needs_grasp:
         tip = _to_world(rotation_wc, position_w, point=np.asarray(chosen.fingertip[0]))
@@ -169,6 +171,7 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
     record = {**record, "failure": "", "object_qpos": setup.object_qpos, "joint_type": int(part.joint_type),
               "axis": axis_w, "origin": origin_w, "position": position, "rotation": rotation,
               "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
+              "contact_part": contact_part,
               "back_push": bool(not task.needs_grasp and approaches_from_behind(rotation, position, position_w)),
               "score": None if scores is None else float(np.asarray(scores)[index])}
     return PreparedTrial(record, arrays, estimate, part, proposals, scores, index)

@@ -140,4 +140,5 @@ def test_demo_runs_the_pipeline(checkpoint, tmp_path, capsys):
         assert grasp["skipped"] == summary["trial"]["failure"] != ""
     else:  # the shipped scorer is never applied to another network's features
         assert grasp["scorer"].startswith("none: the shipped scorer")
+        assert -1 <= summary["trial"]["contact_part"] < len(summary["movable_parts"])
     assert ArticulationEstimate.from_json((tmp_path / "cabinet_0000_prediction.json").read_text()).num_points == 2048

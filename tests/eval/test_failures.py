@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from gamma_jax.eval.failures import CLASSES, classify_trial, contact_moved, failure_table, markdown
+from gamma_jax.eval.failures import CLASSES, classify_trial, contact_moved, failure_table, markdown, on_other_part
 
 DELTA = math.radians(40.0)
 
@@ -47,13 +47,16 @@ def test_perception_failures_and_bad_records():
 
 
 def test_table_counts_and_markdown():
-    trials = [_trial("pull-door", 0.2, 0.2 + DELTA, contact_value=0.2 + 0.5 * DELTA),
-              _trial("pull-door", 0.2, 0.2, opening_at_end=0.02, contact_value=0.21),
+    trials = [_trial("pull-door", 0.2, 0.2 + DELTA, contact_value=0.2 + 0.5 * DELTA, part=1, contact_part=1),
+              _trial("pull-door", 0.2, 0.2, opening_at_end=0.02, contact_value=0.21, part=1, contact_part=2),
               _trial("push-door", 1.2, 1.2 - 2 * DELTA)]
     table = failure_table(trials)
     assert table["pull-door"]["n"] == 2 and table["pull-door"]["success"] == 1
     assert table["pull-door"]["no motion"] == 1 and table["pull-door"]["contact_moved"] == 1
+    assert table["pull-door"]["other_part"] == 1 and table["push-door"]["other_part"] == 0  # unknown: not counted
+    assert on_other_part({"part": 0, "contact_part": -1, "failure": ""})  # the body
+    assert not on_other_part({"part": 0, "contact_part": 1, "failure": "no valid proposal"})  # never ran
     assert table["push-door"]["overshoot"] == 1 and sum(table["push-door"][c] for c in CLASSES) == 1
     lines = markdown({"full": table})
-    assert lines[0].count("|") == len(CLASSES) + 5 and len(lines) == 4  # header, rule, pull-door, push-door
+    assert lines[0].count("|") == len(CLASSES) + 6 and len(lines) == 4  # header, rule, pull-door, push-door
     assert lines[2].startswith("| full | push-door | 1 |")  # tasks in the protocol's order
