@@ -2,14 +2,15 @@
 # One GPU-machine command for Table II: `gamma-jax eval manipulation` for both test splits x the four variants, in
 # parallel (JOBS processes, each pinned by taskset to its own cores; the network runs on the GPU, the native engine
 # on the process's cores), each starting no new object after DEADLINE s; then `gamma-jax eval table2`.
-# Everything lands in $OUT/manipulation/ and one tarball $OUT/results.tar (the device returns at most 8 files).
+# The records land under the repo-relative RESULTS (experiments/results/manipulation_gpu), so that they name
+# repo-relative paths, and are tarred into $OUT/results.tar on exit (the device returns at most 8 files).
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> LIMIT=20 TRIALS=5 DEADLINE=420 bash experiments/gpu_manipulation.sh
 set -uo pipefail
 : "${OUT:?set OUT}"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
-RESULTS="$OUT/manipulation"
+RESULTS=${RESULTS:-experiments/results/manipulation_gpu}
 mkdir -p "$RESULTS"
-trap '(cd "$OUT" && tar cf /tmp/manip_results.tar manipulation && mv /tmp/manip_results.tar results.tar && rm -rf manipulation)' EXIT
+trap 'tar -cf "$OUT/results.tar" -C "$(dirname "$RESULTS")" "$(basename "$RESULTS")"' EXIT
 CORES=$(nproc)
 JOBS=${JOBS:-8}
 PER=$(( CORES / JOBS ))
