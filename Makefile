@@ -40,8 +40,11 @@ eval-manipulation: $(STAMP)
 	  --split $$0 --variant $$1 $(MANIP_ARGS) --out $(MANIP_OUT)/manip_$$(echo $$0 | tr - _)_$$1.json'
 	$(BIN)/gamma-jax eval table2 --results $(MANIP_OUT)
 
+# TEST_WORKERS pytest-xdist processes (2 on the 2-core CI machine: 742 s against 963 s for one, cold JAX cache, 2026-12-17);
+# TEST_WORKERS=0 runs in one process.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 clean:
 	rm -rf out .pytest_cache
