@@ -4,11 +4,13 @@
 #      TRAIN_DEADLINE s after the start, into $RUN; export.tar holds the inference export (inference/), and
 #      run.tar.part-* the training run. CONFIG=gpu_finetune INIT_FROM=<stage-1 export> is the second stage. EPOCHS,
 #      LEARNING_RATE, SEG_ONLY_EPOCHS, STATES, INPUT_FRAME and TRAIN_SET ("--set a.b=c ...") change the preset;
-#   2. cloud-to-model latency with the new weights (experiments/bench_latency.py);
+#   2. cloud-to-model latency of CHECKPOINT (the new weights unless set; experiments/bench_latency.py);
 #   3. the render benchmark (experiments/bench_render.py), real objects from SAMPLES when present (RENDER_SECONDS=0
 #      skips it);
 #   4. with MODEL_SECONDS > 0, the network speed table (experiments/bench_model.py, fused and exact FPS);
-#   5. with COMPARE_LIMIT > 0, the shipped weights against the new ones on the first COMPARE_LIMIT validation
+#   5. with ROLLOUT_SECONDS > 0, native hand rollouts on all cores (bench_rollout.py); with SPLIT_SECONDS > 0, a
+#      training split rendered end to end (bench_split_render.py, SPLIT_LIMIT objects);
+#   6. with COMPARE_LIMIT > 0, the shipped weights against the new ones on the first COMPARE_LIMIT validation
 #      objects of each generator variety in COMPARE_VARIETIES (experiments/compare_checkpoints.py, polytope caster);
 # LATENCY_SECONDS=0 skips step 2, LATENCY_ARGS adds to its arguments. Every record is written under the repo-relative
 # RES (experiments/results/device_session) and the run under RUN (out/train/device), so that records name
@@ -67,6 +69,16 @@ if [ "${MODEL_SECONDS:-0}" -gt 0 ]; then
   timeout "$MODEL_SECONDS" python3 experiments/bench_model.py --modes fused exact --no-variants --repeats 5 \
     --out "$RES/bench_model" 2>&1 | quiet | tail -20
   echo "[$(( $(date +%s) - start )) s] network benchmark done"; fi
+# native-engine hand rollouts over all the machine's cores (the MJX figure has its own record)
+if [ "${ROLLOUT_SECONDS:-0}" -gt 0 ]; then
+  timeout "$ROLLOUT_SECONDS" python3 experiments/bench_rollout.py --engines native --seeds 8 18 --native-batches 256 1024 \
+    --repeats 3 --tag gpu_machine_native --out "$RES/rollout" 2>&1 | quiet | tail -12
+  echo "[$(( $(date +%s) - start )) s] native rollout benchmark done"; fi
+# a training split rendered end to end, set-up included (issue 14's >= 1000 clouds/s goal)
+if [ "${SPLIT_SECONDS:-0}" -gt 0 ]; then
+  timeout "$SPLIT_SECONDS" python3 experiments/bench_split_render.py --limit "${SPLIT_LIMIT:-160}" --states 4 \
+    --workers 0 8 --out "$RES/split_render" 2>&1 | quiet | tail -12
+  echo "[$(( $(date +%s) - start )) s] split render benchmark done"; fi
 if [ "${COMPARE_LIMIT:-0}" -gt 0 ]; then
   for variety in ${COMPARE_VARIETIES:-0 1}; do
     timeout "${COMPARE_SECONDS:-120}" python3 experiments/compare_checkpoints.py --checkpoints \
