@@ -22,7 +22,7 @@ import numpy as np
 from gamma_jax.grasp.affordance import scorer_inputs
 from gamma_jax.grasp.features import ScorerInputs
 from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose
-from gamma_jax.grasp.trials import TrialConfig, commanded_displacement, run_trials
+from gamma_jax.grasp.trials import PoseJitter, TrialConfig, commanded_displacement, jitter_poses, run_trials
 from gamma_jax.grasp.types import ProposalKind, take
 from gamma_jax.sim.gripper import GripperConfig, GripperScene
 from gamma_jax.types import JointType
@@ -74,13 +74,15 @@ def to_world(points_c: np.ndarray, rotation_wc: np.ndarray, position_w: np.ndarr
 
 
 def label_object(gscene: GripperScene, engine, predictor, render_config, seed: int, diagonal: float,
-                 config: GraspDataConfig, *, infer_config=None, examples: list | None = None) -> dict[str, np.ndarray]:
+                 config: GraspDataConfig, *, infer_config=None, examples: list | None = None,
+                 jitter: PoseJitter | None = None) -> dict[str, np.ndarray]:
     """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, palm_occlusion,
     part, cloud, true_type}.
 
     `seed` decides the states, cameras and proposals (with `config.seed`). When `examples` is a list, the first
     simulated (cloud, part)'s geometry is appended to it (points, the simulated proposals in trial order, the part
-    mask, the camera pose) for figures."""
+    mask, the camera pose) for figures. With `jitter`, every trial is run again `jitter.repeats` times from perturbed
+    poses (their own random stream: the other outputs are unchanged) into `success_jitter` (B, repeats)."""
     from gamma_jax.data.generate import render_scene
     from gamma_jax.eval.metrics import iou_matrix
     from gamma_jax.infer import InferConfig, estimate_articulation
@@ -88,6 +90,7 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
     infer_config = infer_config or InferConfig()
     rng = np.random.default_rng([int(seed) % 2**63, config.seed])
     key = jax.random.fold_in(jax.random.key(int(seed) % 2**31), config.seed)
+    jitter_rng = np.random.default_rng([int(seed) % 2**63, config.seed, 1])
     headroom = np.array([commanded_displacement(t, diagonal, config.trial) for t in gscene.scene.part_type])
     states = part_states(gscene, rng, config.states, headroom)
     arrays = render_scene(gscene.scene, key, config.states, config.views, render_config, joint_states=states)
@@ -128,6 +131,13 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
             labels, _ = run_trials(gscene, engine, arrays["qpos"][sample], k, joint_type,
                                    arrays["part_axis_world"][sample][k], arrays["part_origin_world"][sample][k],
                                    tcp, rot_w, np.asarray(chosen.width), displacement, config.trial)
+            repeats = {}
+            if jitter is not None:
+                runs = [run_trials(gscene, engine, arrays["qpos"][sample], k, joint_type,
+                                   arrays["part_axis_world"][sample][k], arrays["part_origin_world"][sample][k],
+                                   *jitter_poses(jitter_rng, tcp, rot_w, jitter), np.asarray(chosen.width),
+                                   displacement, config.trial)[0].success for _ in range(jitter.repeats)]
+                repeats = {"success_jitter": np.stack(runs, axis=1)}
             inputs = scorer_inputs(points, outputs, part, chosen, up, predictor.net_config.input_frame,
                                    config.proposal)
             occlusion = np.asarray(inputs.local)[:, -1]  # the swept palm's occlusion (grasp.local's last column)
@@ -141,7 +151,7 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                          "displacement": labels.displacement.astype(np.float32),
                          "palm_occlusion": occlusion.astype(np.float32),
                          "part": np.full(len(keep), k, np.int32), "cloud": np.full(len(keep), sample, np.int32),
-                         "true_type": np.full(len(keep), joint_type, np.int32)})
+                         "true_type": np.full(len(keep), joint_type, np.int32), **repeats})
     if not rows:
         return {}
     return {key: np.concatenate([row[key] for row in rows]) for key in rows[0]}

@@ -111,6 +111,35 @@ def trial_controls(gscene: GripperScene, positions, rotations, widths, joint_typ
 
 
 @dataclasses.dataclass(frozen=True)
+class PoseJitter:
+    """Repeats of each trial with its grasp pose perturbed: the TCP by N(0, `position`^2) a coordinate (m), the hand
+    turned about a random axis by N(0, `angle`^2) a rotation-vector coordinate (rad). How much a label hangs on
+    millimetres and degrees that a scorer cannot resolve and a real arm does not reproduce."""
+
+    repeats: int = 4
+    position: float = 0.003
+    angle: float = math.radians(3.0)
+
+    def __post_init__(self):
+        if self.repeats < 1:
+            raise ValueError(f"PoseJitter.repeats must be >= 1, got {self.repeats}")
+        for name in ("position", "angle"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"PoseJitter.{name} must be a finite number >= 0, got {value!r}")
+
+
+def jitter_poses(rng: np.random.Generator, positions, rotations, jitter: PoseJitter):
+    """(B, 3) TCP positions and (B, 3, 3) hand rotations (world frame), each perturbed once by `jitter`."""
+    from scipy.spatial.transform import Rotation
+
+    positions, rotations = np.asarray(positions, np.float64), np.asarray(rotations, np.float64)
+    shift = rng.normal(0.0, jitter.position, positions.shape)
+    turn = Rotation.from_rotvec(rng.normal(0.0, jitter.angle, positions.shape)).as_matrix()
+    return positions + shift, np.einsum("bij,bjk->bik", turn, rotations)
+
+
+@dataclasses.dataclass(frozen=True)
 class TrialLabels:
     """Per trial: the label and what it was made of (numpy, (B,))."""
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from gamma_jax.grasp.trials import TrialConfig, joint_path, run_trials
+from gamma_jax.grasp.trials import PoseJitter, TrialConfig, jitter_poses, joint_path, run_trials
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
 from gamma_jax.sim.rollout import make_rollout
@@ -57,3 +57,35 @@ def test_bad_trial_configs():
         TrialConfig(speed=0.0)
     with pytest.raises(ValueError, match="TrialConfig.moved_fraction"):
         TrialConfig(moved_fraction=1.5)
+    with pytest.raises(ValueError, match="PoseJitter.repeats"):
+        PoseJitter(repeats=0)
+    with pytest.raises(ValueError, match="PoseJitter.angle"):
+        PoseJitter(angle=float("nan"))
+
+
+def test_pose_jitter_has_its_scale_and_keeps_rotations_proper():
+    rng = np.random.default_rng(0)
+    positions = rng.uniform(-1, 1, (4000, 3))
+    rotations = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(4000)])
+    rotations *= np.sign(np.linalg.det(rotations))[:, None, None]
+    jitter = PoseJitter(position=0.003, angle=math.radians(3.0))
+    moved, turned = jitter_poses(np.random.default_rng(1), positions, rotations, jitter)
+    assert np.std(moved - positions) == pytest.approx(0.003, rel=0.05)
+    assert np.allclose(np.einsum("bji,bjk->bik", turned, turned), np.eye(3), atol=1e-9)
+    assert np.allclose(np.linalg.det(turned), 1.0)
+    relative = np.einsum("bij,bkj->bik", turned, rotations)  # the applied turn R' R^T
+    angles = np.arccos(np.clip((np.trace(relative, axis1=1, axis2=2) - 1) / 2, -1, 1))
+    assert np.mean(angles) == pytest.approx(math.radians(3.0) * math.sqrt(8 / math.pi), rel=0.05)  # chi, 3 dof
+    still, same = jitter_poses(rng, positions, rotations, PoseJitter(position=0.0, angle=0.0))
+    assert np.array_equal(still, positions) and np.allclose(same, rotations)
+
+
+def test_a_millimetre_of_jitter_keeps_the_handle_grasp_and_ten_centimetres_lose_it(drawer):
+    centre, rotation, width, axis, anchor = handle_grasp(drawer)
+    small = jitter_poses(np.random.default_rng(0), centre[None], rotation[None], PoseJitter(position=0.001, angle=0.01))
+    large = (centre[None] + np.array([[0.0, 0.0, 0.1]]), rotation[None])
+    with make_rollout(drawer, "native", nthread=2) as engine:
+        labels, _ = run_trials(drawer, engine, drawer.model.qpos0.copy(), 0, int(JointType.PRISMATIC), axis, anchor,
+                               np.concatenate([small[0], large[0]]), np.concatenate([small[1], large[1]]),
+                               np.array([width, width]), 0.1, CONFIG)
+    assert labels.success.tolist() == [True, False]
