@@ -11,6 +11,9 @@ and per true joint type:
 - ceiling AUC: the ROC AUC, against the label, of the jittered success rate p (mean over repeats) - what a scorer
   knowing each grasp's success probability under that pose noise, but not the exact millimetre, would reach;
 - the shipped scorer's ROC AUC against the label, and against p > 0.5 (the label a jittered arm would see most).
+Groups: all trials, per true joint type, and per type split by whether the proposal's contact point lies on the
+trial's true part or on another part (a merged segment: the grasp pulls the neighbour, which no part-level score can
+foresee).
 Writes ceiling.json (config, seed, commit, device, date, command) and ceiling.md.
 """
 
@@ -82,11 +85,15 @@ def run(args) -> dict:
             if arrays:
                 parts.append({"category": spec.category, "true_type": arrays["true_type"],
                               "success": arrays["success"], "success_jitter": arrays["success_jitter"],
+                              "on_target": arrays["contact_part"] == arrays["part"],
                               "scores": np.asarray(score(scorer_config, params, inputs_from_arrays(arrays)))})
     merged = {key: np.concatenate([p[key] for p in parts]) for key in ("true_type", "success", "success_jitter",
-                                                                         "scores")}
-    groups = {"all": np.ones(len(merged["success"]), bool), "revolute": merged["true_type"] == int(JointType.REVOLUTE),
-              "prismatic": merged["true_type"] == int(JointType.PRISMATIC)}
+                                                                         "scores", "on_target")}
+    groups = {"all": np.ones(len(merged["success"]), bool)}
+    for name, joint in (("revolute", JointType.REVOLUTE), ("prismatic", JointType.PRISMATIC)):
+        typed = merged["true_type"] == int(joint)
+        groups.update({name: typed, f"{name}, contact on the part": typed & merged["on_target"],
+                       f"{name}, contact on another part": typed & ~merged["on_target"]})
     results = {name: summarise({k: v[mask] for k, v in merged.items()}) for name, mask in groups.items() if mask.any()}
     return {"results": results, "objects": [s.name for s in specs], "objects_with_trials": len(parts),
             "config": {"split": "validation", "limit": args.limit, "repeats": args.repeats,

@@ -77,7 +77,8 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                  config: GraspDataConfig, *, infer_config=None, examples: list | None = None,
                  jitter: PoseJitter | None = None) -> dict[str, np.ndarray]:
     """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, palm_occlusion,
-    part, cloud, true_type}.
+    part, cloud, true_type, contact_part (the true part under each proposal's first contact point, -1: the body;
+    another part than `part` means the estimate merged it)}.
 
     `seed` decides the states, cameras and proposals (with `config.seed`). When `examples` is a list, the first
     simulated (cloud, part)'s geometry is appended to it (points, the simulated proposals in trial order, the part
@@ -151,7 +152,9 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                          "displacement": labels.displacement.astype(np.float32),
                          "palm_occlusion": occlusion.astype(np.float32),
                          "part": np.full(len(keep), k, np.int32), "cloud": np.full(len(keep), sample, np.int32),
-                         "true_type": np.full(len(keep), joint_type, np.int32), **repeats})
+                         "true_type": np.full(len(keep), joint_type, np.int32),
+                         "contact_part": (instance[np.asarray(chosen.contact_index)[:, 0]] - 1).astype(np.int32),
+                         **repeats})
     if not rows:
         return {}
     return {key: np.concatenate([row[key] for row in rows]) for key in rows[0]}
