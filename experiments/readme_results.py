@@ -175,6 +175,22 @@ def r_free_space(L, f=f"{RESULTS}/free_space/free_space.json"):
             f"{row['kept_success']:.1f} % kept; {row['pairs_without_grasp']} of {row['pairs']} parts left without a grasp")
 
 
+def r_label_ceiling(L, f=f"{RESULTS}/grasp_label_ceiling/ceiling.json"):
+    rec = L(f)
+    r, c = rec["results"], rec["config"]
+    other = [r[k] for k in ("revolute, contact on another part", "prismatic, contact on another part") if k in r]
+    n_other = sum(g["trials"] for g in other)
+    won = round(sum(g["success_rate"] * g["trials"] for g in other))
+    return ("grasp labels under pose jitter (why the scorer's AUC stops near 0.8)", [f],
+            f"{rec['objects_with_trials']} validation objects, {r['all']['trials']} trials x {c['repeats']} repeats at "
+            f"{c['position_mm']:g} mm / {c['angle_deg']:g} deg: labels agree {100 * r['all']['agreement']:.1f} %, "
+            f"ceiling AUC {r['all']['ceiling_auc']:.3f} against the scorer's {r['all']['scorer_auc']:.3f}; "
+            f"{n_other} trials ({100 * n_other / r['all']['trials']:.1f} %) have their contact on a merged neighbour "
+            f"and {won} of them succeed; drawer AUC "
+            f"{r['prismatic, contact on the part']['scorer_auc']:.3f} with the contact on the part, "
+            f"{r['prismatic']['scorer_auc']:.3f} over all")
+
+
 def r_grasp(L):
     names = {"unseen_instances": "unseen instances", "unseen_categories": "unseen categories",
              "real_partnet": "the real objects"}
@@ -290,7 +306,7 @@ def r_frames(L):
 
 
 SUMMARY = [r_render_cpu, r_render_gpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
-           r_compare, r_stage4, r_permutations, r_scorer, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
+           r_compare, r_stage4, r_permutations, r_scorer, r_label_ceiling, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
            r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed,
            lambda L: r_latency(L, "latency_h100", "one H100"), lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            r_frames]
