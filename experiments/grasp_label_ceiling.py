@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
+from gamma_jax.types import JointType
+
 def auc(labels: np.ndarray, scores: np.ndarray) -> float | None:
     labels = np.asarray(labels) > 0.5
     return float(roc_auc_score(labels, scores)) if 0 < labels.sum() < len(labels) else None
@@ -48,6 +50,20 @@ def summarise(rows: dict) -> dict:
             "scorer_auc": auc(label, scores), "scorer_auc_vs_majority": auc(rate > 0.5, scores)}
 
 
+def vote_mode_gate(merged: dict, ratios=(1.25, 1.5, 2.0, 3.0)) -> dict:
+    """Can the cloud alone tell a contact on a merged neighbour? The AUC of -contact_vote_ratio for contact on the
+    trial's part, and the scorer's AUC against the label when scores are multiplied by [ratio <= r]."""
+    on, ratio, scores, label = merged["on_target"], merged["vote_ratio"], merged["scores"], merged["success"]
+    prismatic = merged["true_type"] == int(JointType.PRISMATIC)
+    gates = [{"max_ratio": r, "gated_fraction": float(np.mean(ratio > r)),
+              "gated_on_other_part": float(np.mean(~on[ratio > r])) if np.any(ratio > r) else None,
+              "scorer_auc": auc(label, scores * (ratio <= r) + 1e-6 * scores),
+              "prismatic_scorer_auc": auc(label[prismatic], (scores * (ratio <= r) + 1e-6 * scores)[prismatic])}
+             for r in ratios]
+    return {"on_part_auc": auc(on, -ratio), "median_ratio_on_part": float(np.median(ratio[on])),
+            "median_ratio_on_other_part": float(np.median(ratio[~on])) if np.any(~on) else None, "gates": gates}
+
+
 def run(args) -> dict:
     from gamma_jax.cli.grasp import load_scorer_for
     from gamma_jax.data.config import get_config
@@ -61,7 +77,6 @@ def run(args) -> dict:
     from gamma_jax.sim.gripper import build_gripper_scene
     from gamma_jax.provenance import device_description, git_commit
     from gamma_jax.sim.rollout import make_rollout
-    from gamma_jax.types import JointType
     from tqdm import tqdm
 
     data_config = get_config("gpu")
@@ -86,16 +101,18 @@ def run(args) -> dict:
                 parts.append({"category": spec.category, "true_type": arrays["true_type"],
                               "success": arrays["success"], "success_jitter": arrays["success_jitter"],
                               "on_target": arrays["contact_part"] == arrays["part"],
+                              "vote_ratio": arrays["contact_vote_ratio"],
                               "scores": np.asarray(score(scorer_config, params, inputs_from_arrays(arrays)))})
     merged = {key: np.concatenate([p[key] for p in parts]) for key in ("true_type", "success", "success_jitter",
-                                                                         "scores", "on_target")}
+                                                                         "scores", "on_target", "vote_ratio")}
     groups = {"all": np.ones(len(merged["success"]), bool)}
     for name, joint in (("revolute", JointType.REVOLUTE), ("prismatic", JointType.PRISMATIC)):
         typed = merged["true_type"] == int(joint)
         groups.update({name: typed, f"{name}, contact on the part": typed & merged["on_target"],
                        f"{name}, contact on another part": typed & ~merged["on_target"]})
+    vote_mode = vote_mode_gate(merged)
     results = {name: summarise({k: v[mask] for k, v in merged.items()}) for name, mask in groups.items() if mask.any()}
-    return {"results": results, "objects": [s.name for s in specs], "objects_with_trials": len(parts),
+    return {"results": results, "vote_mode": vote_mode, "objects": [s.name for s in specs], "objects_with_trials": len(parts),
             "config": {"split": "validation", "limit": args.limit, "repeats": args.repeats,
                        "position_mm": args.position_mm, "angle_deg": args.angle_deg, "grasp": "cpu preset, states 2, "
                        "views 2, proposals_per_part 32", "checkpoint": args.checkpoint or "shipped",
@@ -120,6 +137,16 @@ def write(record: dict, out: Path) -> None:
                      f"{100 * r['jittered_success_rate']:.1f} | {100 * r['agreement']:.1f} | "
                      f"{100 * r['flipped_by_some_repeat']:.1f} | {fmt(r['ceiling_auc'])} | {fmt(r['scorer_auc'])} | "
                      f"{fmt(r['scorer_auc_vs_majority'])} |")
+    v = record["vote_mode"]
+    lines += ["", f"Contact on the part vs a merged neighbour from the cloud alone (`contact_vote_ratio`): AUC "
+              f"{fmt(v['on_part_auc'])}; median ratio {v['median_ratio_on_part']:.2f} on the part, "
+              f"{fmt(v['median_ratio_on_other_part'])} on another. Scores gated by ratio <= r (chosen on these same "
+              "validation trials: optimistic):", "", "| r | gated % | of them on another part % | scorer AUC | "
+              "drawer scorer AUC |", "|---|---|---|---|---|"]
+    for g in v["gates"]:
+        other = "-" if g["gated_on_other_part"] is None else f"{100 * g['gated_on_other_part']:.1f}"
+        lines.append(f"| {g['max_ratio']:g} | {100 * g['gated_fraction']:.1f} | {other} | {fmt(g['scorer_auc'])} | "
+                     f"{fmt(g['prismatic_scorer_auc'])} |")
     (out / "ceiling.md").write_text("\n".join(lines) + "\n")
 
 

@@ -78,7 +78,9 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                  jitter: PoseJitter | None = None) -> dict[str, np.ndarray]:
     """Every trial of one object: {x_<ScorerInputs field>: ..., success, held, moved, displacement, palm_occlusion,
     part, cloud, true_type, contact_part (the true part under each proposal's first contact point, -1: the body;
-    another part than `part` means the estimate merged it)}.
+    another part than `part` means the estimate merged it), contact_vote_ratio (how far the contact point's predicted
+    centroid p + o lies from its segment's median vote, over the segment points' median such distance: large on the
+    minority half of a merged segment)}.
 
     `seed` decides the states, cameras and proposals (with `config.seed`). When `examples` is a list, the first
     simulated (cloud, part)'s geometry is appended to it (points, the simulated proposals in trial order, the part
@@ -154,10 +156,21 @@ def label_object(gscene: GripperScene, engine, predictor, render_config, seed: i
                          "part": np.full(len(keep), k, np.int32), "cloud": np.full(len(keep), sample, np.int32),
                          "true_type": np.full(len(keep), joint_type, np.int32),
                          "contact_part": (instance[np.asarray(chosen.contact_index)[:, 0]] - 1).astype(np.int32),
+                         "contact_vote_ratio": contact_vote_ratio(points, outputs, part.point_indices,
+                                                                  np.asarray(chosen.contact_index)[:, 0]),
                          **repeats})
     if not rows:
         return {}
     return {key: np.concatenate([row[key] for row in rows]) for key in rows[0]}
+
+
+def contact_vote_ratio(points: np.ndarray, outputs, part_indices, contacts) -> np.ndarray:
+    """(K,) distance of each contact point's centroid vote p + o from the median vote of its segment, over the median
+    such distance of the segment's points (float32; about 1 on a single part, large on a merged neighbour)."""
+    votes = np.asarray(points, np.float64) + np.asarray(outputs.offset, np.float64).reshape(len(points), 3)
+    centre = np.median(votes[np.asarray(part_indices)], axis=0)
+    scale = np.median(np.linalg.norm(votes[np.asarray(part_indices)] - centre, axis=1)) + 1e-9
+    return (np.linalg.norm(votes[np.asarray(contacts)] - centre, axis=1) / scale).astype(np.float32)
 
 
 def inputs_from_arrays(arrays: dict[str, np.ndarray]) -> ScorerInputs:
