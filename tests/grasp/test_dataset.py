@@ -1,5 +1,6 @@
 """Grasp-label shards: written atomically without pickles, read back exactly, loaded in object order (all of them
-or the first N), malformed shards named in the error, and `gamma-jax train-grasp` trains on them."""
+or the first N), malformed shards named in the error, and `gamma-jax train-grasp` trains on them; the contact vote
+ratio flags the minority half of a merged segment."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import numpy as np
 import pytest
 
 from gamma_jax.cli import main
-from gamma_jax.grasp.dataset import FIELDS, inputs_from_arrays, load_labels, part_groups, read_labels, write_labels
+from gamma_jax.grasp.dataset import (FIELDS, contact_vote_ratio, inputs_from_arrays, load_labels, part_groups,
+                                     read_labels, write_labels)
 from gamma_jax.grasp.features import example_inputs
 from gamma_jax.grasp.scorer import load_scorer
 
@@ -93,3 +95,19 @@ def test_part_groups_separate_objects_clouds_and_parts():
     labels = {"object": np.array([0, 0, 0, 1]), "cloud": np.array([0, 0, 1, 0]), "part": np.array([2, 2, 2, 2])}
     groups = part_groups(labels)
     assert groups[0] == groups[1] and len(set(groups.tolist())) == 3
+
+
+def test_contact_vote_ratio_is_large_on_the_minority_half_of_a_merged_segment():
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.3, 0.3, (300, 3))
+    # two drawers merged into one segment: 200 points vote for (0, 0, 0.2), 100 for (0, 0, -0.2), each +- 1 cm
+    centres = np.where(np.arange(300)[:, None] < 200, [0.0, 0.0, 0.2], [0.0, 0.0, -0.2])
+    votes = centres + rng.normal(0.0, 0.01, (300, 3))
+    outputs = type("Outputs", (), {"offset": votes - points})()
+    ratio = contact_vote_ratio(points, outputs, np.arange(300), np.array([0, 50, 250, 299]))
+    assert ratio.dtype == np.float32 and ratio.shape == (4,)
+    assert np.all(ratio[:2] < 3.0) and np.all(ratio[2:] > 10.0)
+    # one clean part: every contact sits near the median spread
+    single = contact_vote_ratio(points[:200], type("Outputs", (), {"offset": votes[:200] - points[:200]})(),
+                                np.arange(200), np.arange(200))
+    assert 0.9 < np.median(single) < 1.1 and single.max() < 4.0
