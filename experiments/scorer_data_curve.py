@@ -9,7 +9,9 @@
 For each (training objects K, epochs E, weight decay, seed): the scorer preset (`--config`, default gpu) trained on the first K
 training shards, scored on every validation trial: ROC AUC, and per (cloud, part) the success of the top-scoring
 proposal against a random one (`eval.grasp.group_metrics`, the grasp benchmark's metrics). Validation objects only
-choose; the test splits are never touched. Writes curve.json, curve.md and curve.png.
+choose; the test splits are never touched. `--add-local FIELD ...` appends the log of a label column (e.g.
+`contact_vote_ratio`) to the local feature of train and validation trials: a candidate input, tried here before the
+library grows it. Writes curve.json, curve.md and curve.png.
 """
 
 from __future__ import annotations
@@ -31,13 +33,24 @@ from gamma_jax.grasp.scorer import score, train_scorer
 from gamma_jax.provenance import device_description, git_commit
 
 
+def with_extra_local(labels: dict, fields) -> dict:
+    """Labels with log(field) appended to the local feature x_local for each of `fields` (diagnostic label columns,
+    e.g. contact_vote_ratio): a scorer input tried here before the library grows it."""
+    for field in fields or ():
+        if field not in labels:
+            raise ValueError(f"--add-local {field}: the label shards have no such column (made before it was added?)")
+        extra = np.log(np.maximum(labels[field].astype(np.float32), 1e-6))[:, None]
+        labels = {**labels, "x_local": np.concatenate([labels["x_local"], extra], axis=1)}
+    return labels
+
+
 def run(args) -> dict:
     base = configs.get("scorer", args.config)
-    val = load_labels(args.val_labels)
+    val = with_extra_local(load_labels(args.val_labels), args.add_local)
     val_inputs, val_success = inputs_from_arrays(val), val["success"].astype(np.float32)
     rows = []
     for count in args.objects:
-        train = load_labels(args.labels, count)
+        train = with_extra_local(load_labels(args.labels, count), args.add_local)
         objects = int(len(np.unique(train["object"])))
         decays = args.weight_decay or [base.weight_decay]
         for epochs, decay, seed in itertools.product(args.epochs, decays, args.seeds):
@@ -51,7 +64,7 @@ def run(args) -> dict:
             print(json.dumps(rows[-1]), flush=True)
     return {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
             "command": "python " + " ".join(["experiments/scorer_data_curve.py", *sys.argv[1:]]),
-            "config": configs.to_dict(base), "labels": args.labels, "val_labels": args.val_labels,
+            "config": configs.to_dict(base), "add_local": list(args.add_local), "labels": args.labels, "val_labels": args.val_labels,
             "val_trials": int(len(val_success)), "val_objects": int(len(np.unique(val["object"]))), "rows": rows}
 
 
@@ -80,6 +93,7 @@ def write(report: dict, out: Path) -> None:
     (out / "curve.json").write_text(json.dumps(report, indent=1))
     lines = [f"# Grasp scorer learning curve ({report['date']}, {report['device']}, commit {report['commit']})", "",
              f"`{report['command']}`", "",
+             *([f"Extra local inputs (log): {', '.join(report['add_local'])}.", ""] if report.get("add_local") else []),
              f"Validation: {report['val_objects']} objects, {report['val_trials']} trials; random proposal "
              f"{report['summary'][0]['random']:.1f} % per (cloud, part). Mean +- std over seeds.", "",
              "| train objects | trials | epochs | weight decay | seeds | val ROC AUC | val top-1 % | scores > 0.999 |",
@@ -120,6 +134,8 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, nargs="+", default=[25])
     parser.add_argument("--weight-decay", type=float, nargs="+", default=None, help="(default: the preset's)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--add-local", nargs="*", default=[],
+                        help="label columns appended (as logs) to the scorer's local feature, e.g. contact_vote_ratio")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     write(run(args), Path(args.out))
