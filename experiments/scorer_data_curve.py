@@ -29,7 +29,8 @@ import numpy as np
 from gamma_jax import configs
 from gamma_jax.eval.grasp import group_metrics
 from gamma_jax.grasp.dataset import inputs_from_arrays, load_labels, part_groups
-from gamma_jax.grasp.scorer import score, train_scorer
+from gamma_jax.grasp.scorer import evaluate_scores, score, train_scorer
+from gamma_jax.types import JointType
 from gamma_jax.provenance import device_description, git_commit
 
 
@@ -58,6 +59,8 @@ def run(args) -> dict:
             params, history = train_scorer(config, inputs_from_arrays(train), train["success"].astype(np.float32))
             scores = np.asarray(score(config, params, val_inputs))
             metrics = group_metrics(scores, val_success, part_groups(val))
+            drawers = val["true_type"] == int(JointType.PRISMATIC)
+            metrics["roc_auc_prismatic"] = evaluate_scores(scores[drawers], val_success[drawers])["roc_auc"]
             rows.append({"objects": objects, "shards": count, "epochs": epochs, "weight_decay": decay, "seed": seed,
                          "train_trials": int(len(train["success"])), "final_loss": history[-1]["loss"],
                          "saturated": float(np.mean(scores > 0.999)), **metrics})
@@ -77,6 +80,8 @@ def summary(report: dict) -> list[dict]:
         pick = lambda name: np.array([r[name] for r in rows], float)  # noqa: E731
         out.append({"objects": objects, "epochs": epochs, "weight_decay": decay, "seeds": len(rows), "train_trials": rows[0]["train_trials"],
                     "roc_auc": float(pick("roc_auc").mean()), "roc_auc_std": float(pick("roc_auc").std()),
+                    "roc_auc_prismatic": (float(np.mean([r["roc_auc_prismatic"] for r in rows]))
+                                          if all(r.get("roc_auc_prismatic") is not None for r in rows) else None),
                     "top1": float(pick("top1_success").mean()), "top1_std": float(pick("top1_success").std()),
                     "random": rows[0]["random_success"], "saturated": float(pick("saturated").mean())})
     return out
@@ -96,11 +101,13 @@ def write(report: dict, out: Path) -> None:
              *([f"Extra local inputs (log): {', '.join(report['add_local'])}.", ""] if report.get("add_local") else []),
              f"Validation: {report['val_objects']} objects, {report['val_trials']} trials; random proposal "
              f"{report['summary'][0]['random']:.1f} % per (cloud, part). Mean +- std over seeds.", "",
-             "| train objects | trials | epochs | weight decay | seeds | val ROC AUC | val top-1 % | scores > 0.999 |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| train objects | trials | epochs | weight decay | seeds | val ROC AUC | drawer ROC AUC | val top-1 % | "
+             "scores > 0.999 |", "|---|---|---|---|---|---|---|---|---|"]
     for s in report["summary"]:
         lines.append(f"| {s['objects']} | {s['train_trials']} | {s['epochs']} | {s['weight_decay']:g} | {s['seeds']} | "
-                     f"{s['roc_auc']:.3f} +- {s['roc_auc_std']:.3f} | {s['top1']:.1f} +- {s['top1_std']:.1f} | "
+                     f"{s['roc_auc']:.3f} +- {s['roc_auc_std']:.3f} | "
+                     f"{'-' if s.get('roc_auc_prismatic') is None else format(s['roc_auc_prismatic'], '.3f')} | "
+                     f"{s['top1']:.1f} +- {s['top1_std']:.1f} | "
                      f"{100 * s['saturated']:.0f} % |")
     (out / "curve.md").write_text("\n".join(lines) + "\n")
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.5))
