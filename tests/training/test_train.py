@@ -4,6 +4,7 @@ a resumed run ends bit-identical to an uninterrupted one; the 2-device sharded s
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import hashlib
 import json
 import os
@@ -37,14 +38,18 @@ from tests.helpers.tiny import tiny_data_config, tiny_net, tiny_train_config, tw
 
 @pytest.fixture(scope="session")
 def tiny_data():
-    """{split: shard dir} rendered once into the tests' cache (generation resumes, so later runs reuse it)."""
+    """{split: shard dir} rendered once into the tests' cache (generation resumes, so later runs reuse it). A file
+    lock serialises the pytest-xdist workers: two generating into one folder would discard each other's temp files."""
     cfg = tiny_data_config()
     tag = hashlib.sha1(json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:10]
     base = REPO / ".cache" / "test_train" / tag
+    base.mkdir(parents=True, exist_ok=True)
     dirs = {}
-    for split in ("train", "validation"):
-        generate_split(cfg, split, base / split, progress=False)
-        dirs[split] = str(base / split)
+    with open(base / "generate.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        for split in ("train", "validation"):
+            generate_split(cfg, split, base / split, progress=False)
+            dirs[split] = str(base / split)
     return dirs
 
 
