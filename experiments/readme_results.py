@@ -23,8 +23,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = "experiments/results"
 ABSOLUTE = re.compile(r"(?<![\w.~-])/(?:work|tmp|home|root)(?:/[^\s\"'`,;)]*)?")
-# External anchors (issues 5 and 12), not our measurements: the authors' PyTorch network on one H100, SAPIEN's renderer.
-AUTHORS_TRAIN_SAMPLES_S, AUTHORS_INFER_MS, SAPIEN_CLOUDS_S = 44.8, 262.0, 126.0
+# External anchors (issue 5), not our measurements: the authors' PyTorch network on one H100.
+AUTHORS_TRAIN_SAMPLES_S, AUTHORS_INFER_MS = 44.8, 262.0
 LATENCY_GOAL_MS, AUC_GOAL = 50.0, 0.85  # design goals
 
 
@@ -93,16 +93,6 @@ def r_render_cpu(L, f=f"{RESULTS}/render_benchmark_cpu.json"):
     rows = [r for r in L(f)["rows"] if r["backend"] == "native"]
     return ("labelled clouds/s, CPU", [f], f"448x448 -> 10000 points: native `mj_multiRay` "
             f"{rng([r['clouds_per_s'] for r in rows], '{:.1f}')} clouds/s ({len(rows)} objects, batch {rows[0]['batch']})")
-
-
-def r_render_gpu(L, f=f"{RESULTS}/render_benchmark_h100.json"):
-    poly = [r for r in L(f)["rows"] if r["backend"] == "polytope"]
-    mjx = [r for r in L(f)["rows"] if r["backend"] == "mjx"]
-    proc = [r["clouds_per_s"] for r in poly if r["object"].startswith("procedural")]
-    real = [r["clouds_per_s"] for r in poly if not r["object"].startswith("procedural")]
-    return ("labelled clouds/s, one H100", [f], f"polytope caster, batch {poly[0]['batch']}: {rng(proc)} clouds/s "
-            f"procedural, {rng(real)} for the real cabinet 46236 (SAPIEN: {SAPIEN_CLOUDS_S:.0f}); `mjx.ray` "
-            f"{rng([r['clouds_per_s'] for r in mjx])} at batch {mjx[0]['batch']}")
 
 
 def r_model(L, card):
@@ -305,14 +295,12 @@ def r_frames(L):
             f"{e[0]:.2f} / {e[1]:.2f} deg levelled against {e[2]:.2f} / {e[3]:.2f} in the camera frame")
 
 
-SUMMARY = [r_render_cpu, r_render_gpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
+SUMMARY = [r_render_cpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
            r_compare, r_stage4, r_permutations, r_scorer, r_label_ceiling, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
            r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed,
-           lambda L: r_latency(L, "latency_h100", "one H100"), lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
+           lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            r_frames]
 UNRECORDED = [  # results with no machine-readable record: named, never quoted
-    ("hand rollouts, 16 cores (H200 machine)", f"{RESULTS}/rollout/rollout_h200_machine_native.md",
-     "**NO JSON RECORD**: its figures were copied from printed output"),
     ("labelled-cloud pictures", f"{RESULTS}/gallery/", "every category and both real PartNet-Mobility objects"),
 ]
 

@@ -1,7 +1,8 @@
 """DBSCAN on the accelerator: fixed-shape, jitted and vmappable, with scikit-learn's labels.
 
-Why: on the host, clustering and voting were most of a cloud's cloud -> model latency (28.9 of 37.4 ms on one H100,
-experiments/results/latency_h100), and every evaluation batch had to come back to the CPU to be clustered. Here the
+Why: on the host, clustering and voting were most of a cloud's cloud -> model latency (28.9 of 37.4 ms on one H100
+in a 2026 snapshot; `experiments/bench_latency.py` remakes the record), and every evaluation batch had to come back
+to the CPU to be clustered. Here the
 same partition comes out of a few dense array passes over an N x N (or subset-sized) neighbour matrix.
 
 The rules, each chosen so that the labels equal `sklearn.cluster.DBSCAN(eps, min_samples).fit_predict` exactly (not
