@@ -103,6 +103,8 @@ def run(args) -> dict:
                               "on_target": arrays["contact_part"] == arrays["part"],
                               "vote_ratio": arrays["contact_vote_ratio"],
                               "scores": np.asarray(score(scorer_config, params, inputs_from_arrays(arrays)))})
+    if not parts:
+        raise SystemExit(f"grasp_label_ceiling: none of the first {args.limit} validation objects gave a trial")
     merged = {key: np.concatenate([p[key] for p in parts]) for key in ("true_type", "success", "success_jitter",
                                                                          "scores", "on_target", "vote_ratio")}
     groups = {"all": np.ones(len(merged["success"]), bool)}
@@ -160,6 +162,8 @@ def main() -> None:
     parser.add_argument("--scorer", default=None, help="affordance scorer (default: the shipped one)")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
+    if args.limit < 1:
+        parser.error(f"--limit {args.limit}: needs at least one validation object")
     record = run(args)
     write(record, Path(args.out))
     print((Path(args.out) / "ceiling.md").read_text())
