@@ -26,6 +26,7 @@ ABSOLUTE = re.compile(r"(?<![\w.~-])/(?:work|tmp|home|root)(?:/[^\s\"'`,;)]*)?")
 # External anchors (issue 5), not our measurements: the authors' PyTorch network on one H100.
 AUTHORS_TRAIN_SAMPLES_S, AUTHORS_INFER_MS = 44.8, 262.0
 LATENCY_GOAL_MS, AUC_GOAL = 50.0, 0.85  # design goals
+JAX_LATENCY_GOAL_MS, SPLIT_RENDER_GOAL = 15.0, 1000  # issue 14's goals
 
 
 def load(root: Path, rel: str) -> dict:
@@ -280,11 +281,35 @@ def r_closed(L, f=f"{RESULTS}/diagnose_closed_parts/closed_parts.json"):
 
 def r_latency(L, where, name):
     f = f"{RESULTS}/{where}/latency.json"
-    m = L(f)["modes"][0]
-    c, n, k = m["cloud_to_model"], m["network"], m["clustering_and_voting"]
-    return (f"cloud-to-model latency, {name}", [f], f"{c['median_ms']:.1f} ms median, p90 {c['p90_ms']:.1f} (network "
-            f"{n['median_ms']:.1f}, clustering + voting {k['median_ms']:.1f} on the host CPU); goal <= "
-            f"{LATENCY_GOAL_MS:.0f} ms")
+    rows = []
+    for m in L(f)["modes"]:
+        c, n, k = m["cloud_to_model"], m["network"], m["clustering_and_voting"]
+        where_ = "jitted in JAX" if m.get("clusterer") == "jax" else "in host numpy + scikit-learn"
+        rows.append(f"{m.get('clusterer', 'sklearn')} clusterer {c['median_ms']:.1f} ms median, p90 {c['p90_ms']:.1f} "
+                    f"(network {n['median_ms']:.1f}, clustering + voting {k['median_ms']:.1f} {where_})")
+    batched = [t for t in L(f).get("throughput", []) if "on_device_clouds_per_s" in t]
+    extra = "".join(f"; batch {t['batch']} left on the device: {t['on_device_clouds_per_s']:,.1f} clouds/s"
+                    for t in batched)
+    return (f"cloud-to-model latency, {name}", [f], "; ".join(rows) + extra + f"; goals <= {LATENCY_GOAL_MS:.0f} ms, "
+            f"<= {JAX_LATENCY_GOAL_MS:.0f} ms with the jax clusterer")
+
+
+def r_rollout_cores(L, f=f"{RESULTS}/device_session/rollout/bench_rollout_gpu_machine_native.json"):
+    rec = L(f)
+    best = max(rec["rows"], key=lambda r: r["trials_per_s"])
+    return (f"hand rollouts, `mujoco.rollout` on all {rec['cpu_count']} cores of the GPU machine", [f],
+            f"grasp + {rec['pull_m'] * 100:.0f} cm pull of {best['object']}, batch {best['batch']}: "
+            f"{best['trials_per_s']:.0f} trials/s ({best['physics_steps_per_s']:,.0f} physics steps/s, "
+            f"{best['control_steps']} control steps x {best['substeps']} substeps)")
+
+
+def r_split_render(L, f=f"{RESULTS}/device_session/split_render/split_render.json"):
+    rec = L(f)
+    best = max(rec["rows"], key=lambda r: r["clouds_per_s"])
+    return ("a training split rendered end to end, set-up included", [f],
+            f"{best['objects']} objects x {rec['states']} states x {rec['views']} views ({rec['points']} points): "
+            f"{best['clouds_per_s']:.0f} clouds/s with {best['workers']} conversion workers; goal >= "
+            f"{SPLIT_RENDER_GOAL:,} clouds/s")
 
 
 def r_frames(L):
@@ -299,6 +324,7 @@ SUMMARY = [r_render_cpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H20
            r_compare, r_stage4, r_permutations, r_scorer, r_label_ceiling, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
            r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed,
            lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
+           lambda L: r_latency(L, "device_session/latency", "one H200"), r_rollout_cores, r_split_render,
            r_frames]
 UNRECORDED = [  # results with no machine-readable record: named, never quoted
     ("labelled-cloud pictures", f"{RESULTS}/gallery/", "every category and both real PartNet-Mobility objects"),

@@ -76,10 +76,15 @@ def test_dirty_and_absolute_path_records_are_flagged(gen, tmp_path):
 
 def test_rows_read_their_numbers_from_the_record(gen):
     record = {"modes": [{"cloud_to_model": {"median_ms": 12.34, "p90_ms": 20.0}, "network": {"median_ms": 3.0},
-                         "clustering_and_voting": {"median_ms": 9.0}}]}
+                         "clustering_and_voting": {"median_ms": 9.0}},
+                        {"clusterer": "jax", "cloud_to_model": {"median_ms": 4.56, "p90_ms": 5.0},
+                         "network": {"median_ms": 3.1}, "clustering_and_voting": {"median_ms": 1.2}}],
+              "throughput": [{"batch": 32, "on_device_clouds_per_s": 987.65}]}
     what, files, headline = gen.r_latency(lambda rel: record, "latency_h100", "one H100")
     assert files == ["experiments/results/latency_h100/latency.json"]
-    assert headline.startswith("12.3 ms median, p90 20.0 (network 3.0, clustering + voting 9.0")
+    assert headline.startswith("sklearn clusterer 12.3 ms median, p90 20.0 (network 3.0, clustering + voting 9.0")
+    assert "jax clusterer 4.6 ms median, p90 5.0 (network 3.1, clustering + voting 1.2 jitted in JAX)" in headline
+    assert "batch 32 left on the device: 987.6 clouds/s" in headline
 
 
 def test_short_commit_shortens_every_commit_of_a_list(gen):
