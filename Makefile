@@ -41,10 +41,12 @@ eval-manipulation: $(STAMP)
 	$(BIN)/gamma-jax eval table2 --results $(MANIP_OUT)
 
 # TEST_WORKERS pytest-xdist processes (2 on the 2-core CI machine: 742 s against 963 s for one, cold JAX cache, 2026-12-17);
-# TEST_WORKERS=0 runs in one process.
+# TEST_WORKERS=0 runs in one process. --dist loadfile keeps each test file on one worker, so a module's expensive
+# fixtures (compiled refits, the tiny network, the tiny training data) are built once, not once per worker: 686 s
+# against 792 s with the default per-test distribution (fresh clones, cold cache, 2-core CPU, 2026-12-17).
 TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 clean:
 	rm -rf out .pytest_cache
