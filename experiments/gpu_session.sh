@@ -9,7 +9,8 @@
 #      skips it);
 #   4. with MODEL_SECONDS > 0, the network speed table (experiments/bench_model.py, fused and exact FPS);
 #   5. with ROLLOUT_SECONDS > 0, native hand rollouts on all cores (bench_rollout.py); with SPLIT_SECONDS > 0, a
-#      training split rendered end to end (bench_split_render.py, SPLIT_LIMIT objects);
+#      training split rendered end to end (bench_split_render.py, SPLIT_LIMIT objects x SPLIT_STATES states,
+#      SPLIT_WORKERS conversion workers, into $RES/SPLIT_NAME);
 #   6. with COMPARE_LIMIT > 0, the shipped weights against the new ones on the first COMPARE_LIMIT validation
 #      objects of each generator variety in COMPARE_VARIETIES (experiments/compare_checkpoints.py, polytope caster);
 # LATENCY_SECONDS=0 skips step 2, LATENCY_ARGS adds to its arguments. Every record is written under the repo-relative
@@ -76,8 +77,10 @@ if [ "${ROLLOUT_SECONDS:-0}" -gt 0 ]; then
   echo "[$(( $(date +%s) - start )) s] native rollout benchmark done"; fi
 # a training split rendered end to end, set-up included (issue 14's >= 1000 clouds/s goal)
 if [ "${SPLIT_SECONDS:-0}" -gt 0 ]; then
-  timeout "$SPLIT_SECONDS" python3 experiments/bench_split_render.py --limit "${SPLIT_LIMIT:-160}" --states 4 \
-    --workers 0 8 --out "$RES/split_render" 2>&1 | quiet | tail -12
+  # shellcheck disable=SC2086
+  timeout "$SPLIT_SECONDS" python3 experiments/bench_split_render.py --limit "${SPLIT_LIMIT:-160}" \
+    --states "${SPLIT_STATES:-4}" --workers ${SPLIT_WORKERS:-0 8} --out "$RES/${SPLIT_NAME:-split_render}" 2>&1 \
+    | quiet | tail -12
   echo "[$(( $(date +%s) - start )) s] split render benchmark done"; fi
 if [ "${COMPARE_LIMIT:-0}" -gt 0 ]; then
   for variety in ${COMPARE_VARIETIES:-0 1}; do
