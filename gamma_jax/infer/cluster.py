@@ -28,6 +28,10 @@ split; the measured effect of every option is in experiments/results/diagnose_mo
   predicted centroids p + o alone. The network's feet p + v are smeared across each door (it hedges between the
   possible hinge sides), which joins neighbouring doors; a smaller eps splits large parts. The axis and origin
   still come from d and p + v.
+- `split_fraction` (0 = off, the default): after DBSCAN, each cluster is re-clustered by HDBSCAN (scikit-learn; it
+  follows density valleys where DBSCAN chains two neighbouring parts' smeared votes into one) and split when at
+  least two of HDBSCAN's children each hold `split_fraction` of it and their median votes lie `split_separation`
+  apart. Host path only (`clusterer="sklearn"`); experiments/ablate_clusterers.py measures it on validation.
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -45,7 +49,8 @@ import dataclasses
 
 import numpy as np
 from scipy.spatial import cKDTree
-from sklearn.cluster import DBSCAN
+from scipy.spatial.distance import pdist
+from sklearn.cluster import DBSCAN, HDBSCAN
 
 AXIS_ESTIMATORS = ("median", "principal")
 CLUSTERERS = ("sklearn", "jax")
@@ -72,6 +77,8 @@ class InferConfig:
     max_cluster_points: int = 1000  # DBSCAN on at most this many points of a class (0: all, as the authors)
     clusterer: str = "sklearn"  # "sklearn": host numpy + scikit-learn | "jax": the same on the device (infer.device)
     max_clusters: int = 32  # "jax": fixed number of cluster slots a cloud (more found: the first kept, a warning)
+    split_fraction: float = 0.0  # split a DBSCAN cluster whose HDBSCAN children each hold this much of it (0: off)
+    split_separation: float = 0.1  # ... when their median votes lie at least this far apart (normalised units)
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
@@ -80,6 +87,11 @@ class InferConfig:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
         if self.clusterer not in CLUSTERERS:
             raise ValueError(f"clusterer {self.clusterer!r}: expected one of {CLUSTERERS}")
+        if not 0.0 <= self.split_fraction < 0.5 or self.split_separation < 0:
+            raise ValueError(f"split_fraction must lie in [0, 0.5) and split_separation be >= 0, got "
+                             f"{self.split_fraction} and {self.split_separation}")
+        if self.split_fraction > 0 and self.clusterer == "jax":
+            raise ValueError("split_fraction > 0 runs on the host (scikit-learn's HDBSCAN): use clusterer='sklearn'")
         if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0 \
                 or self.max_cluster_points < 0 or not 0 < self.near_axis_fraction <= 1 or self.near_axis_min_points < 1 \
                 or self.max_clusters < 1:
@@ -175,19 +187,52 @@ def estimate_origin(feet: np.ndarray, axis: np.ndarray, centroid: np.ndarray, co
     return point + np.dot(centroid - point, axis) * axis
 
 
-def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points: int) -> np.ndarray:
+def split_chained(features: np.ndarray, labels: np.ndarray, min_samples: int, fraction: float,
+                  separation: float) -> np.ndarray:
+    """`labels` with each DBSCAN cluster split where HDBSCAN finds >= 2 children of >= `fraction` of its rows each,
+    their medians >= `separation` apart; the cluster's other rows join their nearest child's rows. DBSCAN joins two
+    parts whose votes touch anywhere; HDBSCAN's hierarchy keeps them apart where the density between them dips."""
+    out, next_label = labels.copy(), int(labels.max(initial=-1)) + 1
+    for label in np.unique(labels[labels >= 0]):
+        rows = np.flatnonzero(labels == label)
+        if len(rows) < 4 * max(2, min_samples) or len(rows) * fraction < 2:
+            continue
+        x = np.ascontiguousarray(features[rows], np.float64)
+        sub = HDBSCAN(min_cluster_size=max(2, min_samples), min_samples=max(2, min_samples),
+                      copy=True).fit_predict(x)  # the root is never a child: HDBSCAN's best split, judged below
+        children = [c for c in np.unique(sub[sub >= 0]) if np.sum(sub == c) >= fraction * len(rows)]
+        if len(children) < 2:
+            continue
+        medians = np.stack([np.median(x[sub == c], axis=0) for c in children])
+        if pdist(medians).min() < separation:
+            continue
+        kept = np.isin(sub, children)
+        nearest = sub[kept][cKDTree(x[kept]).query(x, k=1)[1]]
+        for i, child in enumerate(children[1:]):
+            out[rows[nearest == child]] = next_label + i
+        next_label += len(children) - 1
+    return out
+
+
+def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points: int,
+                  split_fraction: float = 0.0, split_separation: float = 0.1) -> np.ndarray:
     """DBSCAN labels (-1 noise) of `features` (M, F). Above `max_points` rows (0: never), DBSCAN runs on a fixed
     subset of `max_points` rows with `min_samples` scaled by the same fraction (the density threshold is kept), and
     every row takes the label of its nearest core point of the subset when that lies within `eps`, else noise.
-    DBSCAN's neighbour lists grow with the square of a part's size, so this bounds a 10000-point cloud's cost."""
+    DBSCAN's neighbour lists grow with the square of a part's size, so this bounds a 10000-point cloud's cost.
+    `split_fraction` > 0 splits chained clusters of the (subset's) DBSCAN result first (`split_chained`)."""
     count = len(features)
     if not max_points or count <= max_points:
-        return DBSCAN(eps=eps, min_samples=min_samples).fit_predict(features)
+        labels = DBSCAN(eps=eps, min_samples=min_samples).fit_predict(features)
+        return split_chained(features, labels, min_samples, split_fraction, split_separation) if split_fraction \
+            else labels
     subset = np.sort(np.random.default_rng(0).choice(count, max_points, replace=False))
     scaled = max(2, int(round(min_samples * max_points / count)))
     model = DBSCAN(eps=eps, min_samples=scaled).fit(features[subset])
-    core = model.core_sample_indices_
+    core, labels = model.core_sample_indices_, model.labels_
+    if split_fraction:
+        labels = split_chained(features[subset], labels, scaled, split_fraction, split_separation)
     if len(core) == 0:
         return np.full(count, -1, np.int64)
     distance, nearest = cKDTree(features[subset][core]).query(features, k=1)  # faster than sklearn's here
-    return np.where(distance <= eps, model.labels_[core][nearest], -1)
+    return np.where(distance <= eps, labels[core][nearest], -1)

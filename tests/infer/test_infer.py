@@ -210,3 +210,35 @@ def test_near_axis_origin_undoes_shrunk_projections():
         estimate_origin(door + shrunk, axis, centroid, InferConfig(origin_estimator="near_axis"))
     with pytest.raises(ValueError, match="InferConfig"):
         InferConfig(origin_estimator="near_axis", near_axis_fraction=0.0)
+
+
+def _chained_blobs(rng, gap=0.3, bridge=60):
+    """Two dense vote blobs `gap` apart joined by a sparse bridge of votes (two parts DBSCAN chains into one)."""
+    blobs = [np.array([x, 0.0, 0.0]) + 0.02 * rng.normal(size=(400, 3)) for x in (0.0, gap)]
+    line = np.linspace(0.0, gap, bridge)[:, None] * np.array([1.0, 0.0, 0.0]) + 0.004 * rng.normal(size=(bridge, 3))
+    return np.concatenate([*blobs, line]), np.repeat([0, 1, -1], [400, 400, bridge])
+
+
+def test_split_chained_separates_two_parts_that_dbscan_chains_and_keeps_one_part_whole():
+    from sklearn.metrics import adjusted_rand_score
+
+    from gamma_jax.infer.cluster import dbscan_labels
+
+    rng = np.random.default_rng(0)
+    features, truth = _chained_blobs(rng)
+    plain = dbscan_labels(features, 0.075, 10, 0)
+    assert len(np.unique(plain[plain >= 0])) == 1  # DBSCAN: one chained cluster
+    split = dbscan_labels(features, 0.075, 10, 0, split_fraction=0.2, split_separation=0.1)
+    assert len(np.unique(split[split >= 0])) == 2
+    assert adjusted_rand_score(truth[truth >= 0], split[truth >= 0]) > 0.98
+    subset = dbscan_labels(features, 0.075, 10, 500, split_fraction=0.2, split_separation=0.1)  # the subset path
+    assert adjusted_rand_score(truth[truth >= 0], subset[truth >= 0]) > 0.95
+    # the same blobs closer than split_separation stay one part; so does one smeared part
+    assert len(np.unique(dbscan_labels(features, 0.075, 10, 0, 0.2, 0.5)[split >= 0])) == 1
+    smear = np.linspace(0.0, 0.3, 860)[:, None] * np.array([1.0, 0.0, 0.0]) + 0.02 * rng.normal(size=(860, 3))
+    whole = dbscan_labels(smear, 0.075, 10, 0, split_fraction=0.2, split_separation=0.1)
+    assert len(np.unique(whole[whole >= 0])) == 1
+    for bad in ({"split_fraction": 0.5}, {"split_fraction": -0.1}, {"split_separation": -1.0},
+                {"split_fraction": 0.2, "clusterer": "jax"}):
+        with pytest.raises(ValueError, match="split"):
+            InferConfig(**bad)
