@@ -118,7 +118,14 @@ def gpu_config() -> InferConfig:
     return InferConfig(clusterer="jax")
 
 
-INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": robust_config, "gpu": gpu_config}
+def split_config() -> InferConfig:
+    """The default with chained clusters split by HDBSCAN (fraction 0.2, separation 0.2: the best of
+    experiments/results/ablate_clusterers on validation, AP75 71.2 -> 81.4 at uniform states); host path only."""
+    return InferConfig(split_fraction=0.2, split_separation=0.2)
+
+
+INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": robust_config, "gpu": gpu_config,
+                 "split": split_config}
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:

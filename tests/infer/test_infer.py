@@ -238,6 +238,10 @@ def test_split_chained_separates_two_parts_that_dbscan_chains_and_keeps_one_part
     smear = np.linspace(0.0, 0.3, 860)[:, None] * np.array([1.0, 0.0, 0.0]) + 0.02 * rng.normal(size=(860, 3))
     whole = dbscan_labels(smear, 0.075, 10, 0, split_fraction=0.2, split_separation=0.1)
     assert len(np.unique(whole[whole >= 0])) == 1
+    from gamma_jax import configs
+
+    preset = configs.get("infer", "split")  # `--infer split` on the command line
+    assert (preset.split_fraction, preset.split_separation, preset.clusterer) == (0.2, 0.2, "sklearn")
     for bad in ({"split_fraction": 0.5}, {"split_fraction": -0.1}, {"split_separation": -1.0},
                 {"split_fraction": 0.2, "clusterer": "jax"}):
         with pytest.raises(ValueError, match="split"):
