@@ -279,6 +279,18 @@ def r_closed(L, f=f"{RESULTS}/diagnose_closed_parts/closed_parts.json"):
             f"doors {span(found('revolute', 0, 0.1))} against {span(found('revolute', 0.5, 1))}")
 
 
+def r_clusterers(L, f=f"{RESULTS}/ablate_clusterers/ablate_clusterers.json"):
+    rec = L(f)
+    cells = []
+    for label, run in rec["passes"].items():
+        rows = run["rows"]
+        best = max(rows[1:], key=lambda r: r["ap75"])
+        cells.append(f"{label}: AP75 {rows[0]['ap75']:.1f} -> {best['ap75']:.1f} ({best['variant']})")
+    return ("splitting chained clusters (HDBSCAN after DBSCAN)", [f], f"{rec['objects']} validation objects, "
+            f"{rec['views']} views, DBSCAN -> its best variant: " + "; ".join(cells)
+            + " (the `split` infer preset; not the default yet)")
+
+
 def r_latency(L, where, name):
     f = f"{RESULTS}/{where}/latency.json"
     rows = []
@@ -322,7 +334,7 @@ def r_frames(L):
 
 SUMMARY = [r_render_cpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
            r_compare, r_stage4, r_permutations, r_scorer, r_label_ceiling, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
-           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed,
+           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed, r_clusterers,
            lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            lambda L: r_latency(L, "device_session/latency", "one H200"), r_rollout_cores, r_split_render,
            r_frames]
