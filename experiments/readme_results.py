@@ -291,6 +291,17 @@ def r_clusterers(L, f=f"{RESULTS}/ablate_clusterers/ablate_clusterers.json"):
             + " (the `split` infer preset; not the default yet)")
 
 
+def r_table1_split(L):
+    cells = []
+    files = []
+    for split in ("unseen-instances", "unseen-categories"):
+        a, b = (f"{RESULTS}/{folder}/{split}_clean.json" for folder in ("modeling_default", "modeling_split"))
+        files += [a, b]
+        cells.append(f"{split} {L(a)['average']['ap75']:.1f} -> {L(b)['average']['ap75']:.1f}")
+    return ("Table I with the `split` infer preset (paired, same commit)", files, "AP75 default -> split: "
+            + "; ".join(cells) + " (chosen on validation; not the default yet)")
+
+
 def r_latency(L, where, name):
     f = f"{RESULTS}/{where}/latency.json"
     rows = []
@@ -334,7 +345,7 @@ def r_frames(L):
 
 SUMMARY = [r_render_cpu, lambda L: r_model(L, "H100"), lambda L: r_model(L, "H200"), r_weights,
            r_compare, r_stage4, r_permutations, r_scorer, r_label_ceiling, r_free_space, r_grasp, r_manip, r_proposals, r_rollout,
-           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed, r_clusterers,
+           r_rollout_mjx, r_refit, r_table1, r_real, r_diagnose, r_closed, r_clusterers, r_table1_split,
            lambda L: r_latency(L, "latency_cpu", "2-core CPU"),
            lambda L: r_latency(L, "device_session/latency", "one H200"), r_rollout_cores, r_split_render,
            r_frames]
