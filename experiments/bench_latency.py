@@ -138,7 +138,8 @@ def markdown(report: dict) -> str:
     lines = [f"# Cloud-to-model latency ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`, checkpoint `{report['checkpoint']}`, "
              f"{report['clouds']} clouds of {report['num_points']} points ({', '.join(report['cloud_kinds'])}); "
-             "infer config: the default `InferConfig` with `clusterer` set per row.", "",
+             "infer config: the default `InferConfig` without the HDBSCAN split (the device path has none, so both "
+             "rows cluster alike), `clusterer` set per row.", "",
              "| FPS mode | clusterer | cloud -> model median (ms) | p90 (ms) | network median (ms) "
              "| clustering + voting median (ms) | p90 (ms) |", "|---|---|---|---|---|---|---|"]
     for row in report["modes"]:
@@ -160,6 +161,11 @@ def markdown(report: dict) -> str:
                      f"{len(rows)} clouds; largest axis / origin difference {diff:.2e}.")
     lines += ["", "Goals: <= 50 ms cloud to model on one H100 (issue 5); <= 15 ms with the jax clusterer (issue 14)."]
     return "\n".join(lines) + "\n"
+
+
+def row_config(clusterer: str) -> InferConfig:
+    """A row's clustering: the default without the host-only HDBSCAN split, so the two clusterers compare."""
+    return InferConfig(clusterer=clusterer, split_fraction=0.0)
 
 
 def main() -> None:
@@ -186,7 +192,7 @@ def main() -> None:
               "checkpoint": predictor.source, "net": predictor.net_config.name,
               "num_points": predictor.net_config.num_points, "clouds": len(clouds),
               "cloud_kinds": sorted({label.split("/")[0] for label, _, _ in clouds}), "repeats": args.repeats,
-              "infer_config": dataclasses.asdict(InferConfig()),
+              "infer_config": dataclasses.asdict(row_config("sklearn")),
               "command": "python experiments/bench_latency.py " + " ".join(
                   f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
                   if v not in (None, False) and k not in ("quick", "modes", "clusterers"))
@@ -203,7 +209,7 @@ def main() -> None:
     for fps in args.modes:
         estimates = {}
         for clusterer in args.clusterers:
-            config = InferConfig(clusterer=clusterer)
+            config = row_config(clusterer)
             row, estimates[clusterer] = time_mode(args.checkpoint, fps, clouds, args.repeats, config)
             modes.append(row)
             write(row)
@@ -213,7 +219,7 @@ def main() -> None:
                 write({"agreement": fps})
         for clusterer in args.clusterers if args.batch else ():
             rates.append(throughput(args.checkpoint, fps, clouds, args.batch, args.repeats,
-                                    InferConfig(clusterer=clusterer)))
+                                    row_config(clusterer)))
             write(rates[-1])
     print(markdown(report), flush=True)
     print(f"jax backend {jax.default_backend()}", flush=True)

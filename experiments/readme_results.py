@@ -288,7 +288,7 @@ def r_clusterers(L, f=f"{RESULTS}/ablate_clusterers/ablate_clusterers.json"):
         cells.append(f"{label}: AP75 {rows[0]['ap75']:.1f} -> {best['ap75']:.1f} ({best['variant']})")
     return ("splitting chained clusters (HDBSCAN after DBSCAN)", [f], f"{rec['objects']} validation objects, "
             f"{rec['views']} views, DBSCAN -> its best variant: " + "; ".join(cells)
-            + " (the `split` infer preset; not the default yet)")
+            + " (the host default since 2026-12-17)")
 
 
 def r_table1_split(L):
@@ -299,7 +299,7 @@ def r_table1_split(L):
         files += [a, b]
         cells.append(f"{split} {L(a)['average']['ap75']:.1f} -> {L(b)['average']['ap75']:.1f}")
     return ("Table I with the `split` infer preset (paired, same commit)", files, "AP75 default -> split: "
-            + "; ".join(cells) + " (chosen on validation; not the default yet)")
+            + "; ".join(cells) + " (chosen on validation; the host default since 2026-12-17)")
 
 
 def r_latency(L, where, name):

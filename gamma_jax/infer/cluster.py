@@ -28,10 +28,12 @@ split; the measured effect of every option is in experiments/results/diagnose_mo
   predicted centroids p + o alone. The network's feet p + v are smeared across each door (it hedges between the
   possible hinge sides), which joins neighbouring doors; a smaller eps splits large parts. The axis and origin
   still come from d and p + v.
-- `split_fraction` (0 = off, the default): after DBSCAN, each cluster is re-clustered by HDBSCAN (scikit-learn; it
-  follows density valleys where DBSCAN chains two neighbouring parts' smeared votes into one) and split when at
-  least two of HDBSCAN's children each hold `split_fraction` of it and their median votes lie `split_separation`
-  apart. Host path only (`clusterer="sklearn"`); experiments/ablate_clusterers.py measures it on validation.
+- `split_fraction` (default 0.2; 0 = off, the authors): after DBSCAN, each cluster is re-clustered by HDBSCAN
+  (scikit-learn; it follows density valleys where DBSCAN chains two neighbouring parts' smeared votes into one) and
+  split when at least two of HDBSCAN's children each hold `split_fraction` of it and their median votes lie
+  `split_separation` (default 0.2) apart. Chosen on validation (experiments/results/ablate_clusterers*: AP75 +10.7
+  on 64 objects, mostly double-door refrigerators). Host path only: the `jax` clusterer has no HDBSCAN, so it needs
+  `split_fraction=0` (the `gpu` preset sets it).
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -61,7 +63,7 @@ ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
 class InferConfig:
     """Knobs of the clustering and voting. min_samples is the authors' (100 of 10000 points); the other defaults were
     chosen on the validation split (module docstring): centroid-only DBSCAN feature, the near-axis origin, DBSCAN on
-    a subset. `authors_config()` gives the authors' settings."""
+    a subset, the HDBSCAN split of chained clusters. `authors_config()` gives the authors' settings."""
 
     eps: float = 0.075  # DBSCAN radius in normalised units (authors: 0.1)
     min_samples_fraction: float = 0.01  # min_samples = max(min_samples_floor, round(fraction * N))
@@ -77,8 +79,8 @@ class InferConfig:
     max_cluster_points: int = 1000  # DBSCAN on at most this many points of a class (0: all, as the authors)
     clusterer: str = "sklearn"  # "sklearn": host numpy + scikit-learn | "jax": the same on the device (infer.device)
     max_clusters: int = 32  # "jax": fixed number of cluster slots a cloud (more found: the first kept, a warning)
-    split_fraction: float = 0.0  # split a DBSCAN cluster whose HDBSCAN children each hold this much of it (0: off)
-    split_separation: float = 0.1  # ... when their median votes lie at least this far apart (normalised units)
+    split_fraction: float = 0.2  # split a DBSCAN cluster whose HDBSCAN children each hold this much of it (0: off)
+    split_separation: float = 0.2  # ... when their median votes lie at least this far apart (normalised units)
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
@@ -91,7 +93,8 @@ class InferConfig:
             raise ValueError(f"split_fraction must lie in [0, 0.5) and split_separation be >= 0, got "
                              f"{self.split_fraction} and {self.split_separation}")
         if self.split_fraction > 0 and self.clusterer == "jax":
-            raise ValueError("split_fraction > 0 runs on the host (scikit-learn's HDBSCAN): use clusterer='sklearn'")
+            raise ValueError("split_fraction > 0 runs on the host (scikit-learn's HDBSCAN): use clusterer='sklearn', "
+                             "or split_fraction=0 with clusterer='jax' (the gpu preset)")
         if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0 \
                 or self.max_cluster_points < 0 or not 0 < self.near_axis_fraction <= 1 or self.near_axis_min_points < 1 \
                 or self.max_clusters < 1:
@@ -103,7 +106,8 @@ class InferConfig:
 
 def authors_config() -> InferConfig:
     """The authors' inference exactly: full DBSCAN on [p + v, p + o] with eps 0.1, median axis, median origin."""
-    return InferConfig(eps=0.1, projection_weight=1.0, origin_estimator="median", max_cluster_points=0)
+    return InferConfig(eps=0.1, projection_weight=1.0, origin_estimator="median", max_cluster_points=0,
+                       split_fraction=0.0)
 
 
 def robust_config() -> InferConfig:
@@ -113,19 +117,26 @@ def robust_config() -> InferConfig:
 
 
 def gpu_config() -> InferConfig:
-    """The default with clustering and voting on the accelerator (`gamma_jax.infer.device`): the same parts as the
-    default's scikit-learn path (tests/infer/test_device_estimate.py), without the trip to the host."""
-    return InferConfig(clusterer="jax")
+    """The default with clustering and voting on the accelerator (`gamma_jax.infer.device`), without the HDBSCAN
+    split (the device has none): the same parts as the scikit-learn path with `split_fraction=0`
+    (tests/infer/test_device_estimate.py), without the trip to the host."""
+    return InferConfig(clusterer="jax", split_fraction=0.0)
 
 
 def split_config() -> InferConfig:
-    """The default with chained clusters split by HDBSCAN (fraction 0.2, separation 0.2: the best of
-    experiments/results/ablate_clusterers on validation, AP75 71.2 -> 81.4 at uniform states); host path only."""
+    """The HDBSCAN split at its validation-chosen setting, spelled out (the default since 2026-12-17; records made
+    before it name `--infer split`)."""
     return InferConfig(split_fraction=0.2, split_separation=0.2)
 
 
+def dbscan_config() -> InferConfig:
+    """The default without the HDBSCAN split: DBSCAN alone (the shipped default before 2026-12-17; the host twin of
+    the gpu preset)."""
+    return InferConfig(split_fraction=0.0)
+
+
 INFER_PRESETS = {"default": InferConfig, "authors": authors_config, "robust": robust_config, "gpu": gpu_config,
-                 "split": split_config}
+                 "split": split_config, "dbscan": dbscan_config}
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:

@@ -21,7 +21,7 @@ N = 1024
 
 
 def jax_config(config: InferConfig) -> InferConfig:
-    return dataclasses.replace(config, clusterer="jax")
+    return dataclasses.replace(config, clusterer="jax")  # the configs below have no HDBSCAN split: the device has none
 
 
 def messy_outputs(sample: dict, seed: int = 2, features: int = 0) -> NetOutput:
@@ -65,8 +65,9 @@ def scene():
     return synthetic_scene(N)
 
 
-CONFIGS = {"default": InferConfig(), "robust": robust_config(), "authors": authors_config(),
-           "joint-clustering": InferConfig(per_class=False), "subset": InferConfig(max_cluster_points=150)}
+CONFIGS = {"default": InferConfig(split_fraction=0.0), "robust": dataclasses.replace(robust_config(), split_fraction=0.0),
+           "authors": authors_config(), "joint-clustering": InferConfig(per_class=False, split_fraction=0.0),
+           "subset": InferConfig(max_cluster_points=150, split_fraction=0.0)}
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
@@ -90,7 +91,7 @@ def test_batch_is_vmapped_and_equals_one_by_one():
     points = np.stack([s["points"] for s in scenes])
     stacked = NetOutput(*(np.stack([getattr(o, f) for o in outputs]) for f in
                           ("seg_logits", "offset", "projection", "direction")))
-    config = jax_config(InferConfig())
+    config = jax_config(InferConfig(split_fraction=0.0))
     batch = estimate_batch(points, stacked, config=config)
     for b in range(3):
         assert_same_estimate(estimate_articulation(points[b], outputs[b]), batch[b])
@@ -111,14 +112,14 @@ def test_non_finite_outputs_are_left_out_as_on_the_host(scene):
     logits[door[8:10]] = np.nan  # no finite logit: class 0 on both paths
     broken = dataclasses.replace(outputs, seg_logits=logits, offset=offset, direction=direction)
     host = estimate_articulation(scene["points"], broken)
-    device = estimate_articulation(scene["points"], broken, config=jax_config(InferConfig()))
+    device = estimate_articulation(scene["points"], broken, config=jax_config(InferConfig(split_fraction=0.0)))
     assert_same_estimate(host, device)
     assert not np.isin(door[:10], np.concatenate([p.point_indices for p in device.parts])).any()
     assert all(np.all(np.isfinite(p.axis)) and np.all(np.isfinite(p.origin)) for p in device.parts)
 
 
 def test_degenerate_clouds_give_the_host_messages(scene):
-    config = jax_config(InferConfig())
+    config = jax_config(InferConfig(split_fraction=0.0))
     outputs = noisy_outputs(scene)
     static = dataclasses.replace(outputs, seg_logits=np.tile(np.array([5.0, 0, 0], np.float32), (N, 1)))
     rng = np.random.default_rng(0)
@@ -137,7 +138,7 @@ def test_degenerate_clouds_give_the_host_messages(scene):
 
 
 def test_more_clusters_than_slots_warns_and_keeps_the_first(scene):
-    config = InferConfig(max_clusters=1)
+    config = InferConfig(max_clusters=1, split_fraction=0.0)
     outputs = noisy_outputs(scene)
     with pytest.warns(RuntimeWarning, match="2 clusters found, only the first 1 kept"):
         device = estimate_articulation(scene["points"], outputs, config=jax_config(config))
@@ -152,7 +153,7 @@ def test_config_validates_the_clusterer():
         InferConfig(clusterer="cuda")
     with pytest.raises(ValueError):
         InferConfig(max_clusters=0)
-    assert InferConfig().clusterer == "sklearn"
+    assert InferConfig(split_fraction=0.0).clusterer == "sklearn"
 
 
 def test_fused_predict_with_the_shipped_cpu_weights_equals_the_host():
@@ -169,6 +170,6 @@ def test_fused_predict_with_the_shipped_cpu_weights_equals_the_host():
     clouds = np.stack([synthetic_scene(2048, seed=seed)["points"] for seed in range(2)])
     fused = predict_batch(clouds, predictor, gpu_config())
     for cloud, ours in zip(clouds, fused):
-        host = predict(cloud, predictor, InferConfig())
+        host = predict(cloud, predictor, InferConfig(split_fraction=0.0))
         assert len(host.parts) >= 3 and host.parts[0].feature is not None
         assert_same_estimate(host, ours)

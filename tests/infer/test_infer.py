@@ -240,9 +240,11 @@ def test_split_chained_separates_two_parts_that_dbscan_chains_and_keeps_one_part
     assert len(np.unique(whole[whole >= 0])) == 1
     from gamma_jax import configs
 
-    preset = configs.get("infer", "split")  # `--infer split` on the command line
+    preset = configs.get("infer", "split")  # `--infer split` on the command line: the default, spelled out
     assert (preset.split_fraction, preset.split_separation, preset.clusterer) == (0.2, 0.2, "sklearn")
+    assert preset == InferConfig() and configs.get("infer", "dbscan").split_fraction == 0.0
+    assert configs.get("infer", "gpu").split_fraction == 0.0  # the device clusterer has no HDBSCAN split
     for bad in ({"split_fraction": 0.5}, {"split_fraction": -0.1}, {"split_separation": -1.0},
-                {"split_fraction": 0.2, "clusterer": "jax"}):
+                {"split_fraction": 0.2, "clusterer": "jax"}, {"clusterer": "jax"}):
         with pytest.raises(ValueError, match="split"):
             InferConfig(**bad)
