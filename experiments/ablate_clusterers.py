@@ -1,4 +1,5 @@
 """DBSCAN alone against DBSCAN + the HDBSCAN split of chained clusters (`InferConfig.split_fraction`), on validation.
+The variant names are the records' (made while DBSCAN alone was the default); the split is the default since.
 
     python experiments/ablate_clusterers.py --limit 32 --views 2 --out experiments/results/ablate_clusterers
 
@@ -28,7 +29,7 @@ from gamma_jax.infer.cluster import InferConfig
 from gamma_jax.infer.predict import load_predictor
 from gamma_jax.provenance import device_description, git_commit
 
-VARIANTS = {"DBSCAN (default)": InferConfig(),
+VARIANTS = {"DBSCAN (default)": InferConfig(split_fraction=0.0),  # the default until 2026-12-17: DBSCAN alone
             "DBSCAN + split, fraction 0.2, separation 0.1": InferConfig(split_fraction=0.2, split_separation=0.1),
             "DBSCAN + split, fraction 0.2, separation 0.2": InferConfig(split_fraction=0.2, split_separation=0.2),
             "DBSCAN + split, fraction 0.3, separation 0.1": InferConfig(split_fraction=0.3, split_separation=0.1)}
