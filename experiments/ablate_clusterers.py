@@ -62,6 +62,10 @@ def main() -> None:
     parser.add_argument("--closed-fraction", type=float, default=1.0, help="the nearly-closed pass's closed_fraction")
     parser.add_argument("--backend", default="native")
     args = parser.parse_args()
+    if args.limit < 1 or args.views < 1:
+        parser.error(f"--limit {args.limit} and --views {args.views}: both need to be at least 1")
+    if not 0.0 <= args.closed_fraction <= 1.0:
+        parser.error(f"--closed-fraction {args.closed_fraction}: must lie in [0, 1]")
 
     predictor = load_predictor(args.checkpoint)
     data = get_config("gpu")

@@ -89,7 +89,7 @@ class InferConfig:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
         if self.clusterer not in CLUSTERERS:
             raise ValueError(f"clusterer {self.clusterer!r}: expected one of {CLUSTERERS}")
-        if not 0.0 <= self.split_fraction < 0.5 or self.split_separation < 0:
+        if not 0.0 <= self.split_fraction < 0.5 or not 0.0 <= self.split_separation < np.inf:
             raise ValueError(f"split_fraction must lie in [0, 0.5) and split_separation be >= 0, got "
                              f"{self.split_fraction} and {self.split_separation}")
         if self.split_fraction > 0 and self.clusterer == "jax":

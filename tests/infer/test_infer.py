@@ -245,6 +245,7 @@ def test_split_chained_separates_two_parts_that_dbscan_chains_and_keeps_one_part
     assert preset == InferConfig() and configs.get("infer", "dbscan").split_fraction == 0.0
     assert configs.get("infer", "gpu").split_fraction == 0.0  # the device clusterer has no HDBSCAN split
     for bad in ({"split_fraction": 0.5}, {"split_fraction": -0.1}, {"split_separation": -1.0},
+                {"split_fraction": float("nan")}, {"split_separation": float("nan")},
                 {"split_fraction": 0.2, "clusterer": "jax"}, {"clusterer": "jax"}):
         with pytest.raises(ValueError, match="split"):
             InferConfig(**bad)
