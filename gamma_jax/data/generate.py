@@ -38,14 +38,27 @@ def render_scene(scene: Scene, key: jax.Array, states: int, views: int, render: 
                  closed_span: float = 0.1) -> dict[str, np.ndarray]:
     """`states` joint states (uniform in the limits with `sample_states`' share of nearly closed joints, or the
     given `joint_states`) x `views` cameras each."""
-    k_states, k_views = jax.random.split(key)
     if joint_states is None:
+        k_states = jax.random.split(key)[0]
         joint_states = np.asarray(sample_states(k_states, scene, states, closed_fraction, closed_span))
-    else:
-        check_states(scene, joint_states)
-    per_sample = jnp.repeat(jnp.asarray(joint_states, jnp.float32), views, axis=0)
-    keys = jax.random.split(k_views, per_sample.shape[0])
-    clouds = make_renderer(scene, render)(keys, per_sample)
+    per_sample = np.repeat(np.asarray(joint_states), views, axis=0)
+    return render_samples(scene, view_keys(key, per_sample.shape[0]), per_sample, render)
+
+
+def view_keys(key: jax.Array, samples: int) -> jax.Array:
+    """The per-sample camera keys `render_scene(scene, key, ...)` draws for `samples` samples, so that a batch of
+    one-cloud renders (one key each) can run as one `render_samples` call and give the same clouds."""
+    return jax.random.split(jax.random.split(key)[1], samples)
+
+
+def render_samples(scene: Scene, keys: jax.Array, joint_states: np.ndarray,
+                   render: RenderConfig) -> dict[str, np.ndarray]:
+    """One labelled view per (camera key, joint state) pair, in one renderer call: keys (B,), joint_states (B, nq)."""
+    check_states(scene, joint_states)
+    joint_states = np.asarray(joint_states, np.float32)
+    if len(keys) != len(joint_states):
+        raise ValueError(f"render_samples: {len(keys)} keys for {len(joint_states)} joint states")
+    clouds = make_renderer(scene, render)(keys, jnp.asarray(joint_states))
     arrays = cloud_arrays(clouds)
     empty = np.nonzero(arrays["num_hits"] == 0)[0]
     if empty.size:

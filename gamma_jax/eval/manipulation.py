@@ -24,7 +24,7 @@ from gamma_jax import kinematics
 from gamma_jax.grasp import affordance
 from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose
 from gamma_jax.grasp.types import ProposalKind, take
-from gamma_jax.manip.execute import ExecuteConfig, execute, tip_offset
+from gamma_jax.manip.execute import ExecuteConfig, execute, padded_size, tip_offset
 from gamma_jax.manip.tasks import Task, outcome, sample_trial
 from gamma_jax.manip.types import JointEstimate, stack
 from gamma_jax.sim.gripper import GripperScene
@@ -97,13 +97,51 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
                           infer_config=None, stage_fn=None) -> PreparedTrial:
     """`prepare_trial` keeping the cloud, the estimate, the proposals and their scores beside the record.
     `stage_fn(name)`, when given, is called as each stage begins: "render", "estimate", "proposals", "scores"."""
-    from gamma_jax.data.generate import render_scene
+    return prepare_trials([(task, setup, key, rng)], gscene, predictor, scorer, render_config, variant, config,
+                          infer_config, stage_fn)[0]
+
+
+def prepare_trials(trials, gscene: GripperScene, predictor, scorer, render_config, variant: str,
+                   config: ManipBenchConfig, infer_config=None, stage_fn=None) -> list[PreparedTrial]:
+    """`prepare_trial_details` for many drawn trials of one object: `trials` holds (task, setup, key, rng) tuples.
+
+    Every trial's cloud is rendered in one renderer call (`data.generate.render_samples`, each with the camera its
+    own key draws: the clouds one-by-one renders give) and the network runs on them in one call, its batch padded to
+    `manip.execute.padded_size` so that objects with different trial counts share a few compiled shapes; the
+    clustering, proposals, scores and choice then run per trial on the host. One compile and one device round trip
+    an object instead of one a trial (per-trial rendering rebuilt the renderer, ~2 s a trial on the 2-core CPU)."""
+    from gamma_jax.data.generate import render_samples, view_keys
+
+    if not trials:
+        return []
+    stage = stage_fn or (lambda name: None)
+    stage("render")
+    keys = jax.numpy.concatenate([view_keys(key, 1) for _, _, key, _ in trials])
+    rendered = render_samples(gscene.scene, keys, np.stack([setup.object_qpos for _, setup, _, _ in trials]),
+                              render_config)
+    stage("estimate")
+    count, size = len(trials), padded_size(len(trials))
+    points = np.asarray(rendered["points"], np.float32)
+    ups = np.asarray(rendered["camera_rotation"], np.float64)[:, 2]
+    pad = lambda x: np.concatenate([x, np.repeat(x[-1:], size - count, axis=0)])  # noqa: E731
+    outputs = predictor(pad(points), up=pad(ups))
+    prepared = []
+    for i, (task, setup, key, rng) in enumerate(trials):
+        arrays = {name: value[i:i + 1] for name, value in rendered.items()}
+        prepared.append(_prepare_rendered(task, setup, key, gscene, predictor, scorer, arrays,
+                                          jax.tree.map(lambda value: value[i], outputs), variant, config, rng,
+                                          infer_config, stage))
+    return prepared
+
+
+def _prepare_rendered(task: Task, setup, key, gscene: GripperScene, predictor, scorer, arrays: dict, outputs,
+                      variant: str, config: ManipBenchConfig, rng: np.random.Generator, infer_config,
+                      stage) -> PreparedTrial:
+    """One trial from its rendered cloud (`arrays`, a batch of one) and the network's `outputs` on it; `key` draws
+    its proposals."""
     from gamma_jax.eval.metrics import iou_matrix
     from gamma_jax.infer import InferConfig, estimate_articulation
 
-    stage = stage_fn or (lambda name: None)
-    stage("render")
-    arrays = render_scene(gscene.scene, key, 1, 1, render_config, joint_states=setup.object_qpos[None])
     points = np.asarray(arrays["points"][0], np.float32)
     rotation_wc, position_w = arrays["camera_rotation"][0], arrays["camera_position"][0]
     true_axis, true_origin = arrays["part_axis_world"][0][setup.part], arrays["part_origin_world"][0][setup.part]
@@ -113,8 +151,6 @@ def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, sc
     if target.sum() < 20:
         return PreparedTrial({**record, "failure": "target part not visible"}, arrays)
     up = rotation_wc[2]
-    stage("estimate")
-    outputs = predictor(points, up=up)
     estimate = estimate_articulation(points, outputs, config=infer_config or InferConfig())
     if variant == "oracle":
         from gamma_jax.infer.estimate import PartEstimate
@@ -199,7 +235,7 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
     rng = np.random.default_rng(seed)  # draws the trials only: every variant runs the same ones
     scene, model = gscene.scene, gscene.model
     adr = model.jnt_qposadr[scene.part_joints]
-    prepared, absent = [], []
+    drawn, absent = [], []
     started = time.perf_counter()
     for t, task in enumerate(tasks):
         for trial in range(config.trials):
@@ -209,8 +245,9 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
                 absent.append(task.name)
                 break
             key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
-            prepared.append((setup, prepare_trial(task, setup, gscene, predictor, scorer, render_config, key,
-                                                  variant, config, choice_stream(seed, t, trial), infer_config)))
+            drawn.append((task, setup, key, choice_stream(seed, t, trial)))
+    details = prepare_trials(drawn, gscene, predictor, scorer, render_config, variant, config, infer_config)
+    prepared = [(setup, done.record) for (_, setup, _, _), done in zip(drawn, details)]
     runnable = [(s, r) for s, r in prepared if not r["failure"]]
     prepared_at = time.perf_counter()
     done = execute_prepared(gscene, engine, runnable, variant, config, diagonal)

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from gamma_jax.eval import manipulation
-from gamma_jax.eval.manipulation import ManipBenchConfig, VARIANTS, run_object
+from gamma_jax.eval.manipulation import ManipBenchConfig, PreparedTrial, VARIANTS, run_object
 from gamma_jax.manip.tasks import parse_tasks
 from gamma_jax.types import JointType
 
@@ -25,13 +25,17 @@ def _scene():
 def test_every_variant_draws_the_same_trials(monkeypatch):
     seen: dict[str, list] = {}
 
-    def fake_prepare(task, setup, gscene, predictor, scorer, render_config, key, variant, config, rng, infer):
-        if variant == "no-affordance":
-            rng.integers(0, 100, size=7)  # a random proposal among seven: consumes the stream it is given
-        seen.setdefault(variant, []).append((task.name, setup.part, setup.delta, setup.start, int(rng.integers(1 << 30))))
-        return {"failure": "not executed in this test", "part": setup.part}
+    def fake_prepare(trials, gscene, predictor, scorer, render_config, variant, config, infer):
+        prepared = []
+        for task, setup, key, rng in trials:
+            if variant == "no-affordance":
+                rng.integers(0, 100, size=7)  # a random proposal among seven: consumes the stream it is given
+            seen.setdefault(variant, []).append((task.name, setup.part, setup.delta, setup.start,
+                                                 int(rng.integers(1 << 30))))
+            prepared.append(PreparedTrial({"failure": "not executed in this test", "part": setup.part}))
+        return prepared
 
-    monkeypatch.setattr(manipulation, "prepare_trial", fake_prepare)
+    monkeypatch.setattr(manipulation, "prepare_trials", fake_prepare)
     tasks = parse_tasks("push-door,pull-door,push-drawer,pull-drawer")
     config = ManipBenchConfig.cpu()
     for variant in VARIANTS:

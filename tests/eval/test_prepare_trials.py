@@ -1,0 +1,86 @@
+"""Trials of one object prepared as one batch (one renderer call, one network call) give what preparing them one by
+one gives: the same clouds, the same chosen part and grasp."""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from gamma_jax import configs
+from gamma_jax.data.generate import render_samples, render_scene, view_keys
+from gamma_jax.eval.manipulation import ManipBenchConfig, choice_stream, prepare_trial_details, prepare_trials
+from gamma_jax.grasp.proposals import ProposalConfig
+from gamma_jax.manip.tasks import parse_tasks, sample_trial
+from gamma_jax.objects.mjcf import convert
+from gamma_jax.objects.procedural import generate
+from gamma_jax.sim.gripper import GripperConfig, build_gripper_scene
+from gamma_jax.sim.scene import SceneError
+
+CHEAP = ManipBenchConfig(trials=1, proposal=ProposalConfig(num_grasps=32, grasp_candidates=256, grasp_screened=128,
+                                                           num_pushes=16, push_candidates=64))
+
+
+@pytest.fixture(scope="module")
+def cabinet_scene():
+    with tempfile.TemporaryDirectory() as work:
+        result = convert(generate("cabinet", 0), Path(work) / "cabinet")
+        yield build_gripper_scene(result.xml_path, GripperConfig.cpu())
+
+
+def render_config(points=2048):
+    return dataclasses.replace(configs.get("render", "cpu"), num_points=points)
+
+
+def test_render_samples_gives_each_key_the_cloud_render_scene_gives_it(cabinet_scene):
+    scene = cabinet_scene.scene
+    states = np.stack([scene.model.qpos0, (scene.state_low + scene.state_high) / 2])
+    keys = [jax.random.key(3), jax.random.key(4)]
+    batch = render_samples(scene, jax.numpy.concatenate([view_keys(k, 1) for k in keys]), states, render_config())
+    for i, key in enumerate(keys):
+        one = render_scene(scene, key, 1, 1, render_config(), joint_states=states[i:i + 1])
+        np.testing.assert_allclose(batch["points"][i], one["points"][0], atol=1e-5)
+        np.testing.assert_array_equal(batch["instance"][i], one["instance"][0])
+        np.testing.assert_allclose(batch["camera_position"][i], one["camera_position"][0], atol=1e-6)
+
+
+def test_render_samples_names_a_key_count_mismatch_and_a_state_outside_the_limits(cabinet_scene):
+    scene = cabinet_scene.scene
+    with pytest.raises(ValueError, match="2 keys for 1 joint states"):
+        render_samples(scene, view_keys(jax.random.key(0), 2), scene.model.qpos0[None], render_config())
+    bad = scene.state_high + 1.0
+    with pytest.raises(SceneError, match="outside its limits"):
+        render_samples(scene, view_keys(jax.random.key(0), 1), bad[None], render_config())
+
+
+@pytest.mark.slow
+def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene):
+    from gamma_jax.infer.predict import load_predictor
+
+    predictor = load_predictor(None)
+    render = render_config(predictor.net_config.num_points)
+    scene, model = cabinet_scene.scene, cabinet_scene.model
+    adr = model.jnt_qposadr[scene.part_joints]
+    rng = np.random.default_rng(5)
+    drawn = []
+    for t, task in enumerate(parse_tasks("push-door,push-drawer,pull-drawer")):
+        setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
+                             2 * scene.radius)
+        assert setup is not None, task.name
+        drawn.append((task, setup, jax.random.key(10 + t), choice_stream(0, t, 0)))
+    batch = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP)
+    assert len(batch) == len(drawn)
+    for t, (task, setup, key, _) in enumerate(drawn):
+        one = prepare_trial_details(task, setup, cabinet_scene, predictor, None, render, key, "no-affordance", CHEAP,
+                                    choice_stream(0, t, 0))
+        np.testing.assert_allclose(batch[t].arrays["points"], one.arrays["points"], atol=1e-5)
+        assert batch[t].record["failure"] == one.record["failure"], task.name
+        if not one.record["failure"]:
+            assert batch[t].index == one.index
+            np.testing.assert_allclose(batch[t].record["position"], one.record["position"], atol=1e-4)
+            np.testing.assert_allclose(batch[t].record["axis"], one.record["axis"], atol=1e-3)
+    assert sum(not b.record["failure"] for b in batch) >= 1  # something was prepared, not every trial failed
