@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # One GPU-machine command for Table II: `gamma-jax eval manipulation` for both test splits x the four variants, in
 # parallel (JOBS processes, each pinned by taskset to its own cores; the network runs on the GPU, the native engine
-# on the process's cores), each starting no new object after DEADLINE s; then `gamma-jax eval table2`.
+# on the process's cores), each starting no new object after DEADLINE s; then `gamma-jax eval table2` and the
+# machine-wide throughput (experiments/manip_throughput.py: every process's trials over the run's wall time).
+# RENDER picks the render preset (cpu: the native caster on the process's cores, as the CPU records; gpu: the
+# polytope caster on the GPU); VARIANTS and SPLITS narrow the run.
 # The records land under the repo-relative RESULTS (experiments/results/manipulation_gpu), so that they name
 # repo-relative paths, and are tarred into $OUT/results.tar on exit (the device returns at most 8 files).
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> LIMIT=20 TRIALS=5 DEADLINE=420 bash experiments/gpu_manipulation.sh
@@ -16,17 +19,19 @@ JOBS=${JOBS:-8}
 PER=$(( CORES / JOBS ))
 start=$(date +%s)
 k=0
-for split in unseen-instances unseen-categories; do
-  for variant in full no-affordance no-adaptation oracle; do
+for split in ${SPLITS:-unseen-instances unseen-categories}; do
+  for variant in ${VARIANTS:-full no-affordance no-adaptation oracle}; do
     cores="$(( k * PER ))-$(( k * PER + PER - 1 ))"
     name="manip_${split//-/_}_$variant"
     taskset -c "$cores" python3 -m gamma_jax.cli eval manipulation --split "$split" --variant "$variant" \
-      --limit "${LIMIT:-20}" --trials "${TRIALS:-5}" --deadline "${DEADLINE:-420}" --out "$RESULTS/$name.json" \
+      --limit "${LIMIT:-20}" --trials "${TRIALS:-5}" --render "${RENDER:-cpu}" --deadline "${DEADLINE:-420}" --out "$RESULTS/$name.json" \
       > "$RESULTS/$name.log" 2>&1 &
     k=$(( k + 1 ))
   done
 done
 wait
-echo "[$(( $(date +%s) - start )) s] manipulation records done"
+wall=$(( $(date +%s) - start ))
+echo "[$wall s] manipulation records done"
 python3 -m gamma_jax.cli eval table2 --results "$RESULTS" 2>&1 | tail -3
+python3 experiments/manip_throughput.py --results "$RESULTS" --wall "$wall" --processes "$k" --cores "$CORES" 2>&1 | tail -8
 tail -n 3 "$RESULTS"/*.log | tr '\r' '\n' | grep -v "it/s\]$\|s/it\]$\|obj/s\]$\|s/obj\]$" | tail -40
