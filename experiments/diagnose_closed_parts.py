@@ -8,7 +8,11 @@ so most drawers are nearly closed, and no estimated part overlaps them. This ren
 limit) and the other joints drawn uniformly, `--views` cameras each, and reports per joint type and fraction:
 `found` (an estimated part with IoU >= 0.5 with it, the AP50 match), the mean best IoU, and `movable recall` (the
 share of its points the network segments as movable). Writes closed_parts.json, closed_parts.md and closed_parts.png
-(config, seed, commit, device).
+(config, seed, commit, device). Each missed part (no IoU >= 0.5) is also given its cause (`miss_cause`), from the
+estimated part that overlaps it most: `unmarked` (the network segments under half of its points as movable),
+`merged` (that part covers half of it or more but is mostly another part's points: two parts in one), `fragmented`
+(half of it or more is movable, but no estimated part holds half of it: split up or dropped as noise) or `merged and
+fragmented`.
 """
 
 from __future__ import annotations
@@ -60,9 +64,29 @@ def score_clouds(arrays, part: int, predictor, infer_config) -> list[dict]:
         outputs = predictor(points, up=np.asarray(arrays["camera_rotation"][c])[2])
         estimate = estimate_articulation(points, outputs, config=infer_config)
         movable = np.argmax(np.asarray(outputs.seg_logits), axis=-1) > 0
-        best = 0.0 if estimate.is_empty else float(iou_matrix(estimate.part_masks(), target[None])[:, 0].max())
-        rows.append({"visible": True, "best_iou": best, "movable_recall": float(movable[target].mean())})
+        masks = np.zeros((0, len(points)), bool) if estimate.is_empty else estimate.part_masks()
+        iou = iou_matrix(masks, target[None])[:, 0] if len(masks) else np.zeros(0)
+        row = {"visible": True, "best_iou": float(iou.max(initial=0.0)), "movable_recall": float(movable[target].mean()),
+               "in_no_part": float((~masks.any(axis=0))[target].mean()) if len(masks) else 1.0}
+        if len(masks):
+            best = masks[int(np.argmax(iou))]
+            row["precision"] = float(target[best].mean()) if best.any() else 0.0
+            row["coverage"] = float(best[target].mean())
+        rows.append({**row, "miss_cause": miss_cause(row)})
     return rows
+
+
+def miss_cause(row: dict) -> str:
+    """Why a part was not found ("" when it was): see the module docstring."""
+    if row["best_iou"] >= 0.5:
+        return ""
+    if row["movable_recall"] < 0.5:
+        return "unmarked"
+    merged, fragmented = row.get("precision", 1.0) < 0.5, row.get("coverage", 0.0) < 0.5
+    return "merged and fragmented" if merged and fragmented else "merged" if merged else "fragmented"
+
+
+CAUSES = ("unmarked", "merged", "fragmented", "merged and fragmented")
 
 
 def summarise(records: list[dict]) -> dict:
@@ -75,7 +99,8 @@ def summarise(records: list[dict]) -> dict:
                     "type": name, "fraction": fraction, "clouds": len(rows),
                     "found": 100.0 * float(np.mean([r["best_iou"] >= 0.5 for r in rows])),
                     "best_iou": float(np.mean([r["best_iou"] for r in rows])),
-                    "movable_recall": 100.0 * float(np.mean([r["movable_recall"] for r in rows]))}
+                    "movable_recall": 100.0 * float(np.mean([r["movable_recall"] for r in rows])),
+                    "missed_by_cause": {c: sum(r.get("miss_cause") == c for r in rows) for c in CAUSES}}
     return table
 
 
@@ -144,11 +169,11 @@ def main() -> None:
     lines = [f"# Parts found by opening ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`, checkpoint `{report['checkpoint']}`; "
              f"{len(specs)} validation objects of `{args.data_config}`, {args.views} views a state, seed {args.seed}.",
-             "", "| joint | opening (of range) | clouds | found (IoU >= 0.5) % | mean best IoU | movable recall % |",
-             "|---|---|---|---|---|---|"]
+             "", "| joint | opening (of range) | clouds | found (IoU >= 0.5) % | mean best IoU | movable recall % | "
+             "missed: " + " / ".join(CAUSES) + " |", "|---|---|---|---|---|---|---|"]
     for r in table.values():
         lines.append(f"| {r['type']} | {r['fraction']:g} | {r['clouds']} | {r['found']:.1f} | {r['best_iou']:.2f} | "
-                     f"{r['movable_recall']:.1f} |")
+                     f"{r['movable_recall']:.1f} | " + " / ".join(str(r["missed_by_cause"][c]) for c in CAUSES) + " |")
     (out / "closed_parts.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
