@@ -3,20 +3,15 @@ estimated part's precision and coverage."""
 
 from __future__ import annotations
 
-import importlib.util
 
 import pytest
 
-from tests.helpers import REPO
+from tests.helpers import load_experiment
 
 
 @pytest.fixture(scope="module")
 def diagnose():
-    spec = importlib.util.spec_from_file_location("diagnose_closed_parts",
-                                                  REPO / "experiments" / "diagnose_closed_parts.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_experiment("diagnose_closed_parts")
 
 
 @pytest.mark.parametrize("row, cause", [

@@ -3,22 +3,18 @@ them; a record made from a dirty tree or naming absolute machine paths is flagge
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
 
-from tests.helpers import REPO
+from tests.helpers import REPO, load_experiment
 
 SCRIPT = REPO / "experiments" / "readme_results.py"
 
 
 @pytest.fixture(scope="module")
 def gen():
-    spec = importlib.util.spec_from_file_location("readme_results", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_experiment("readme_results")
 
 
 def test_readme_blocks_match_the_results_files(gen):

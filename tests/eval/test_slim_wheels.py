@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import zipfile
 
 import pytest
 
-from tests.helpers import REPO
+from tests.helpers import load_experiment
 
 
 @pytest.fixture(scope="module")
 def slim_wheels():
-    spec = importlib.util.spec_from_file_location("slim_wheels", REPO / "experiments" / "slim_wheels.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_experiment("slim_wheels")
 
 
 def test_dropped_members_leave_the_archive_and_its_record(slim_wheels, tmp_path):
