@@ -9,7 +9,6 @@ import pytest
 
 from tests.helpers import REPO, load_experiment
 
-SCRIPT = REPO / "experiments" / "readme_results.py"
 
 
 @pytest.fixture(scope="module")
