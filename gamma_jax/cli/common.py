@@ -11,6 +11,28 @@ from typing import Any
 from gamma_jax import configs
 
 
+def enable_compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache under `cache_root()/jax` (the directory, or None when
+    $GAMMA_JAX_COMPILE_CACHE=0 turns it off): a command's programs (network, renderer, refits) compile once per
+    machine instead of once per process, so a second `gamma-jax demo` or the eight processes of Table II skip most
+    of the first object's compile. Programs compiling in under 0.5 s are not stored. A cache directory the process
+    already set (a test session, a user's own JAX configuration) is kept."""
+    import os
+
+    if os.environ.get("GAMMA_JAX_COMPILE_CACHE", "1") == "0":
+        return None
+    import jax
+
+    from gamma_jax.objects.hull_cache import cache_root
+
+    if jax.config.jax_compilation_cache_dir:
+        return jax.config.jax_compilation_cache_dir
+    path = cache_root() / "jax"
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return str(path)
+
+
 def add_preset(parser: argparse.ArgumentParser, section: str, default: str | None, flag: str = "--config",
                what: str = "") -> argparse.Action:
     """`flag` choosing a preset of `section`; its choices are the registry's (`gamma_jax.configs.names`)."""

@@ -55,9 +55,14 @@ class HullStats:
         return {"runs": self.coacd_runs, "cache_hits": self.cache_hits, "seconds": round(self.seconds, 3)}
 
 
-def default_cache_dir() -> Path:
+def cache_root() -> Path:
+    """Where gamma_jax keeps its caches: $GAMMA_JAX_CACHE, else ~/.cache/gamma_jax."""
     root = os.environ.get("GAMMA_JAX_CACHE")
-    return Path(root) / "coacd" if root else Path.home() / ".cache" / "gamma_jax" / "coacd"
+    return Path(root) if root else Path.home() / ".cache" / "gamma_jax"
+
+
+def default_cache_dir() -> Path:
+    return cache_root() / "coacd"
 
 
 def mesh_hash(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams) -> str:
