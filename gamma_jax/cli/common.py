@@ -16,7 +16,9 @@ def enable_compilation_cache() -> str | None:
     $GAMMA_JAX_COMPILE_CACHE=0 turns it off): a command's programs (network, renderer, refits) compile once per
     machine instead of once per process, so a second `gamma-jax demo` or the eight processes of Table II skip most
     of the first object's compile. Programs compiling in under 0.5 s are not stored. A cache directory the process
-    already set (a test session, a user's own JAX configuration) is kept."""
+    already set (a test session, a user's own JAX configuration) is kept. The directory is scoped by jaxlib version
+    and host CPU (`host_scope`): XLA:CPU executables loaded on another CPU or runtime are rejected at best and crash
+    at worst (jax#38445, a home directory shared by unlike machines)."""
     import os
 
     if os.environ.get("GAMMA_JAX_COMPILE_CACHE", "1") == "0":
@@ -27,10 +29,27 @@ def enable_compilation_cache() -> str | None:
 
     if jax.config.jax_compilation_cache_dir:
         return jax.config.jax_compilation_cache_dir
-    path = cache_root() / "jax"
+    path = cache_root() / "jax" / host_scope()
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     return str(path)
+
+
+def host_scope() -> str:
+    """'<jaxlib version>-<machine>-<digest of the CPU's feature flags>': one compilation cache per runtime and CPU."""
+    import hashlib
+    import platform
+
+    import jaxlib
+
+    flags = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            flags = next((line for line in cpuinfo if line.startswith(("flags", "Features"))), flags)
+    except OSError:
+        pass
+    digest = hashlib.sha256(flags.encode()).hexdigest()[:10]
+    return f"jaxlib{jaxlib.__version__}-{platform.machine()}-{digest}"
 
 
 def add_preset(parser: argparse.ArgumentParser, section: str, default: str | None, flag: str = "--config",

@@ -1,12 +1,15 @@
-"""The CLI turns on JAX's persistent compilation cache under $GAMMA_JAX_CACHE/jax, keeps a directory the process
-already set, and stays off with GAMMA_JAX_COMPILE_CACHE=0."""
+"""The CLI turns on JAX's persistent compilation cache under $GAMMA_JAX_CACHE/jax/<jaxlib and CPU>, keeps a
+directory the process already set, and stays off with GAMMA_JAX_COMPILE_CACHE=0."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
-from gamma_jax.cli.common import enable_compilation_cache
+import jaxlib
+
+from gamma_jax.cli.common import enable_compilation_cache, host_scope
 
 PROBE = ("import jax; from gamma_jax.cli.common import enable_compilation_cache as e; "
          "print(e()); print(jax.config.jax_compilation_cache_dir)")
@@ -24,7 +27,10 @@ def run_probe(env_extra, tmp_path):
 
 def test_cache_goes_under_gamma_jax_cache(tmp_path):
     returned, configured = run_probe({"GAMMA_JAX_CACHE": str(tmp_path / "c")}, tmp_path)
-    assert returned == configured == str(tmp_path / "c" / "jax")
+    assert returned == configured
+    scoped = Path(returned)
+    assert scoped.parent == tmp_path / "c" / "jax" and scoped.name == host_scope()
+    assert scoped.name.startswith(f"jaxlib{jaxlib.__version__}-")
 
 
 def test_cache_off(tmp_path):
