@@ -31,8 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("count", "states", "views"):
         if getattr(args, name, 1) is not None and getattr(args, name, 1) < 1:
             parser.error(f"--{name} must be >= 1")
-    common.enable_compilation_cache()
     try:
+        common.enable_compilation_cache()  # a malformed GAMMA_JAX_COMPILE_CACHE is named like any bad option
         if hasattr(args, "config_sections"):
             common.overrides(args)  # a malformed --set or a section this command lacks: say so before any work
         return args.func(args)

@@ -21,7 +21,10 @@ def enable_compilation_cache() -> str | None:
     at worst (jax#38445, a home directory shared by unlike machines)."""
     import os
 
-    if os.environ.get("GAMMA_JAX_COMPILE_CACHE", "1") == "0":
+    switch = os.environ.get("GAMMA_JAX_COMPILE_CACHE", "1").strip().lower()
+    if switch not in ("0", "1", "off", "on", "false", "true", "no", "yes", ""):
+        raise ValueError(f"GAMMA_JAX_COMPILE_CACHE={os.environ['GAMMA_JAX_COMPILE_CACHE']!r}: expected 0 (off) or 1 (on)")
+    if switch in ("0", "off", "false", "no"):
         return None
     import jax
 

@@ -45,3 +45,11 @@ def test_a_directory_already_set_is_kept():
     before = jax.config.jax_compilation_cache_dir  # the test session's (tests/conftest.py)
     assert before
     assert enable_compilation_cache() == before and jax.config.jax_compilation_cache_dir == before
+
+
+def test_a_malformed_switch_is_named(tmp_path, monkeypatch, capsys):
+    from gamma_jax.cli import main
+
+    monkeypatch.setenv("GAMMA_JAX_COMPILE_CACHE", "maybe")
+    assert main(["eval", "table2", "--results", str(tmp_path)]) == 2
+    assert "GAMMA_JAX_COMPILE_CACHE='maybe'" in capsys.readouterr().err
