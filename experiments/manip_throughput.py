@@ -17,6 +17,10 @@ import json
 from pathlib import Path
 
 
+REQUIRED = ("variant", "objects", "n_trials", "physics_steps", "seconds", "trials_per_minute", "trials",
+            "per_object_timing", "commit", "device")
+
+
 def summarise(records: dict[str, dict], wall: float | None) -> dict:
     """Machine-wide trials/min of records that ran at once; `records`: {name: manipulation record}."""
     if not records:
@@ -52,10 +56,13 @@ def main() -> None:
     records = {}
     for path in sorted(folder.glob("manip_*.json")):
         try:
-            records[path.stem] = json.loads(path.read_text())
-            records[path.stem]["n_trials"]
-        except (ValueError, KeyError) as error:
-            raise SystemExit(f"{path}: not a record of `gamma-jax eval manipulation` ({error!r})") from error
+            record = json.loads(path.read_text())
+        except ValueError as error:
+            raise SystemExit(f"{path}: not JSON ({error})") from error
+        missing = [key for key in REQUIRED if key not in record] if isinstance(record, dict) else list(REQUIRED)
+        if missing:
+            raise SystemExit(f"{path}: not a record of `gamma-jax eval manipulation` (no {', '.join(missing)})")
+        records[path.stem] = record
     if not records:
         raise SystemExit(f"{folder}: no manip_*.json records")
     if args.processes is not None and args.processes != len(records):

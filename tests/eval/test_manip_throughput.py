@@ -47,3 +47,10 @@ def test_a_missing_record_is_named(tmp_path):
                           capture_output=True, text=True, check=True)
     assert json.loads((tmp_path / "throughput.json").read_text())["trials_per_minute"] == pytest.approx(6.0)
     assert "6.0 whole-pipeline trials/min" in (tmp_path / "throughput.md").read_text()
+
+
+def test_a_file_that_is_not_a_record_is_named(tmp_path):
+    (tmp_path / "manip_x_full.json").write_text(json.dumps({"variant": "full", "n_trials": 3}))
+    done = subprocess.run([sys.executable, str(REPO / "experiments" / "manip_throughput.py"), "--results",
+                           str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode != 0 and "manip_x_full.json: not a record" in done.stderr and "physics_steps" in done.stderr
