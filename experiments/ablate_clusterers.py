@@ -29,20 +29,29 @@ from gamma_jax.infer.cluster import InferConfig
 from gamma_jax.infer.predict import load_predictor
 from gamma_jax.provenance import device_description, git_commit
 
-VARIANTS = {"DBSCAN (default)": InferConfig(split_fraction=0.0),  # the default until 2026-12-17: DBSCAN alone
-            "DBSCAN + split, fraction 0.2, separation 0.1": InferConfig(split_fraction=0.2, split_separation=0.1),
-            "DBSCAN + split, fraction 0.2, separation 0.2": InferConfig(split_fraction=0.2, split_separation=0.2),
-            "DBSCAN + split, fraction 0.3, separation 0.1": InferConfig(split_fraction=0.3, split_separation=0.1)}
+VARIANT_SETS = {
+    # session 15's choice of the HDBSCAN split (its records' names: DBSCAN alone was the default then)
+    "hdbscan": {"DBSCAN (default)": InferConfig(split_fraction=0.0),
+                "DBSCAN + split, fraction 0.2, separation 0.1": InferConfig(split_fraction=0.2, split_separation=0.1),
+                "DBSCAN + split, fraction 0.2, separation 0.2": InferConfig(split_fraction=0.2, split_separation=0.2),
+                "DBSCAN + split, fraction 0.3, separation 0.1": InferConfig(split_fraction=0.3, split_separation=0.1)},
+    # the split's children from DBSCAN at a smaller radius (what the device clusterer can run) against HDBSCAN's
+    "split-methods": {"DBSCAN alone": InferConfig(split_fraction=0.0),
+                      "HDBSCAN split (default)": InferConfig(),
+                      **{f"DBSCAN split, eps x {f:g}": InferConfig(split_method="dbscan", split_eps_fraction=f)
+                         for f in (0.4, 0.5, 0.6, 0.7)}},
+}
+VARIANTS = VARIANT_SETS["hdbscan"]
 
 
-def score(samples, predictor) -> list[dict]:
+def score(samples, predictor, variants=None) -> list[dict]:
     table = {cloud_key(s["points"]): predictor(s["points"], up=np.asarray(s["camera_rotation"])[2]) for s in samples}
 
     def predict(points_batch, up=None):
         return jax.tree.map(lambda *clouds: np.stack(clouds), *[table[cloud_key(p)] for p in points_batch])
 
     rows = []
-    for name, config in VARIANTS.items():
+    for name, config in (variants or VARIANTS).items():
         result = evaluate_modeling(samples, predict, infer_config=config)
         a = result["average"]
         rows.append({"variant": name, "ap75": a["ap75"], "type_acc": a["type_acc"], "axis_err_deg": a["axis_err_deg"],
@@ -61,6 +70,8 @@ def main() -> None:
     parser.add_argument("--views", type=int, default=2)
     parser.add_argument("--closed-fraction", type=float, default=1.0, help="the nearly-closed pass's closed_fraction")
     parser.add_argument("--backend", default="native")
+    parser.add_argument("--variants", choices=sorted(VARIANT_SETS), default="hdbscan",
+                        help="hdbscan: session 15's split settings; split-methods: DBSCAN-made children against HDBSCAN's")
     args = parser.parse_args()
     if args.limit < 1 or args.views < 1:
         parser.error(f"--limit {args.limit} and --views {args.views}: both need to be at least 1")
@@ -68,17 +79,19 @@ def main() -> None:
         parser.error(f"--closed-fraction {args.closed_fraction}: must lie in [0, 1]")
 
     predictor = load_predictor(args.checkpoint)
+    variants = VARIANT_SETS[args.variants]
     data = get_config("gpu")
     render = dataclasses.replace(data.render, backend=args.backend, num_points=predictor.net_config.num_points)
     passes = {}
     for label, closed in (("uniform states", 0.0), ("nearly closed", args.closed_fraction)):
         config = dataclasses.replace(data, states=1, views=args.views, render=render, closed_fraction=closed)
         samples = list(samples_from_arrays(render_pool(config, "validation", limit=args.limit)))
-        passes[label] = {"closed_fraction": closed, "clouds": len(samples), "rows": score(samples, predictor)}
+        passes[label] = {"closed_fraction": closed, "clouds": len(samples), "rows": score(samples, predictor, variants)}
     report = {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
               "checkpoint": predictor.source, "split": "validation", "objects": args.limit, "views": args.views,
               "seed": data.seed, "backend": args.backend,
-              "variants": {name: dataclasses.asdict(config) for name, config in VARIANTS.items()},
+              "variant_set": args.variants,
+              "variants": {name: dataclasses.asdict(config) for name, config in variants.items()},
               "command": "python " + " ".join(["experiments/ablate_clusterers.py", *sys.argv[1:]]), "passes": passes}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

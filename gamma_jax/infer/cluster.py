@@ -57,6 +57,7 @@ from sklearn.cluster import DBSCAN, HDBSCAN
 AXIS_ESTIMATORS = ("median", "principal")
 CLUSTERERS = ("sklearn", "jax")
 ORIGIN_ESTIMATORS = ("median", "orthogonal_median", "near_axis")
+SPLIT_METHODS = ("hdbscan", "dbscan")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +82,8 @@ class InferConfig:
     max_clusters: int = 32  # "jax": fixed number of cluster slots a cloud (more found: the first kept, a warning)
     split_fraction: float = 0.2  # split a DBSCAN cluster whose HDBSCAN children each hold this much of it (0: off)
     split_separation: float = 0.2  # ... when their median votes lie at least this far apart (normalised units)
+    split_method: str = "hdbscan"  # ... children from "hdbscan" (scikit-learn) | "dbscan" (DBSCAN at a smaller eps)
+    split_eps_fraction: float = 0.5  # "dbscan": the children's DBSCAN radius, a fraction of eps
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
@@ -89,12 +92,16 @@ class InferConfig:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
         if self.clusterer not in CLUSTERERS:
             raise ValueError(f"clusterer {self.clusterer!r}: expected one of {CLUSTERERS}")
+        if self.split_method not in SPLIT_METHODS:
+            raise ValueError(f"split_method {self.split_method!r}: expected one of {SPLIT_METHODS}")
+        if not 0.0 < self.split_eps_fraction < 1.0:
+            raise ValueError(f"split_eps_fraction must lie in (0, 1), got {self.split_eps_fraction}")
         if not 0.0 <= self.split_fraction < 0.5 or not 0.0 <= self.split_separation < np.inf:
             raise ValueError(f"split_fraction must lie in [0, 0.5) and split_separation be >= 0, got "
                              f"{self.split_fraction} and {self.split_separation}")
-        if self.split_fraction > 0 and self.clusterer == "jax":
-            raise ValueError("split_fraction > 0 runs on the host (scikit-learn's HDBSCAN): use clusterer='sklearn', "
-                             "or split_fraction=0 with clusterer='jax' (the gpu preset)")
+        if self.split_fraction > 0 and self.clusterer == "jax" and self.split_method != "dbscan":
+            raise ValueError("the HDBSCAN split (split_method='hdbscan') runs on the host only: with clusterer='jax' "
+                             "use split_method='dbscan' (the gpu preset) or split_fraction=0")
         if self.eps <= 0 or self.min_samples_floor < 1 or self.full_size_fraction <= 0 or self.projection_weight < 0 \
                 or self.max_cluster_points < 0 or not 0 < self.near_axis_fraction <= 1 or self.near_axis_min_points < 1 \
                 or self.max_clusters < 1:
@@ -205,19 +212,29 @@ def estimate_origin(feet: np.ndarray, axis: np.ndarray, centroid: np.ndarray, co
     return point + np.dot(centroid - point, axis) * axis
 
 
+def split_children(x: np.ndarray, min_samples: int, method: str = "hdbscan", eps: float = 0.0) -> np.ndarray:
+    """Candidate children (labels, -1 unassigned) of one DBSCAN cluster's rows `x`: HDBSCAN's flat clusters, or
+    DBSCAN's at the smaller radius `eps` ("dbscan": a density valley that the cluster's eps bridged, found with the
+    fixed-shape operations that `gamma_jax.infer.dbscan` has on the device)."""
+    if method == "dbscan":
+        return DBSCAN(eps=eps, min_samples=max(2, min_samples)).fit_predict(x)
+    return HDBSCAN(min_cluster_size=max(2, min_samples), min_samples=max(2, min_samples),
+                   copy=True).fit_predict(x)  # the root is never a child: HDBSCAN's best split, judged below
+
+
 def split_chained(features: np.ndarray, labels: np.ndarray, min_samples: int, fraction: float,
-                  separation: float) -> np.ndarray:
-    """`labels` with each DBSCAN cluster split where HDBSCAN finds >= 2 children of >= `fraction` of its rows each,
-    their medians >= `separation` apart; the cluster's other rows join their nearest child's rows. DBSCAN joins two
-    parts whose votes touch anywhere; HDBSCAN's hierarchy keeps them apart where the density between them dips."""
+                  separation: float, method: str = "hdbscan", eps: float = 0.0) -> np.ndarray:
+    """`labels` with each DBSCAN cluster split where `split_children` finds >= 2 children of >= `fraction` of its
+    rows each, their medians >= `separation` apart; the cluster's other rows join their nearest child's rows. DBSCAN
+    joins two parts whose votes touch anywhere; HDBSCAN's hierarchy (or DBSCAN at a smaller radius) keeps them apart
+    where the density between them dips."""
     out, next_label = labels.copy(), int(labels.max(initial=-1)) + 1
     for label in np.unique(labels[labels >= 0]):
         rows = np.flatnonzero(labels == label)
         if len(rows) < 4 * max(2, min_samples) or len(rows) * fraction < 2:
             continue
         x = np.ascontiguousarray(features[rows], np.float64)
-        sub = HDBSCAN(min_cluster_size=max(2, min_samples), min_samples=max(2, min_samples),
-                      copy=True).fit_predict(x)  # the root is never a child: HDBSCAN's best split, judged below
+        sub = split_children(x, min_samples, method, eps)
         children = [c for c in np.unique(sub[sub >= 0]) if np.sum(sub == c) >= fraction * len(rows)]
         if len(children) < 2:
             continue
@@ -233,23 +250,26 @@ def split_chained(features: np.ndarray, labels: np.ndarray, min_samples: int, fr
 
 
 def dbscan_labels(features: np.ndarray, eps: float, min_samples: int, max_points: int,
-                  split_fraction: float = 0.0, split_separation: float = 0.1) -> np.ndarray:
+                  split_fraction: float = 0.0, split_separation: float = 0.1, split_method: str = "hdbscan",
+                  split_eps_fraction: float = 0.5) -> np.ndarray:
     """DBSCAN labels (-1 noise) of `features` (M, F). Above `max_points` rows (0: never), DBSCAN runs on a fixed
     subset of `max_points` rows with `min_samples` scaled by the same fraction (the density threshold is kept), and
     every row takes the label of its nearest core point of the subset when that lies within `eps`, else noise.
     DBSCAN's neighbour lists grow with the square of a part's size, so this bounds a 10000-point cloud's cost.
-    `split_fraction` > 0 splits chained clusters of the (subset's) DBSCAN result first (`split_chained`)."""
+    `split_fraction` > 0 splits chained clusters of the (subset's) DBSCAN result first (`split_chained`, its
+    children by `split_method`, "dbscan" at `split_eps_fraction` x eps)."""
     count = len(features)
+    split = dict(fraction=split_fraction, separation=split_separation, method=split_method,
+                 eps=split_eps_fraction * eps)
     if not max_points or count <= max_points:
         labels = DBSCAN(eps=eps, min_samples=min_samples).fit_predict(features)
-        return split_chained(features, labels, min_samples, split_fraction, split_separation) if split_fraction \
-            else labels
+        return split_chained(features, labels, min_samples, **split) if split_fraction else labels
     subset = np.sort(np.random.default_rng(0).choice(count, max_points, replace=False))
     scaled = max(2, int(round(min_samples * max_points / count)))
     model = DBSCAN(eps=eps, min_samples=scaled).fit(features[subset])
     core, labels = model.core_sample_indices_, model.labels_
     if split_fraction:
-        labels = split_chained(features[subset], labels, scaled, split_fraction, split_separation)
+        labels = split_chained(features[subset], labels, scaled, **split)
     if len(core) == 0:
         return np.full(count, -1, np.int64)
     distance, nearest = cKDTree(features[subset][core]).query(features, k=1)  # faster than sklearn's here

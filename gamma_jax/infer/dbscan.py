@@ -156,11 +156,14 @@ def _subset_members(group, counts, table, max_points: int):
 
 
 def group_dbscan(features: jax.Array, group: jax.Array, *, num_groups: int, eps: float, min_samples: int,
-                 max_points: int, subsets: jax.Array, scaled: jax.Array) -> jax.Array:
+                 max_points: int, subsets: jax.Array, scaled: jax.Array, split=None, split_span: int = 1) -> jax.Array:
     """Cluster keys (N,) int32 (the cloud index of the cluster's lowest core point; NOISE) of one DBSCAN per group
     (`group` (N,) in [0, num_groups), -1: not clustered), as `cluster.dbscan_labels` on each group's rows in index
     order: a group of fewer than min_samples points is all noise; above `max_points` (0: never) the subset mode.
-    `subsets` = `subset_table(N, max_points)`, `scaled` = `scaled_min_samples_table(...)` (dummies when unused)."""
+    `subsets` = `subset_table(N, max_points)`, `scaled` = `scaled_min_samples_table(...)` (dummies when unused).
+    `split` (`gamma_jax.infer.split.split_order_keys` with its settings bound) splits chained clusters of the DBSCAN
+    rows first; a split cluster's child j >= 1 then has the key N + c `split_span` + j - 1 (c its cluster's key), so
+    that keys sort in the host's part order (the keys are then order keys, not all of them point indices)."""
     n = features.shape[0]
     counts = jnp.sum(group[:, None] == jnp.arange(num_groups)[None, :], axis=0)
     eligible = (group >= 0) & (counts[jnp.maximum(group, 0)] >= min_samples)
@@ -178,8 +181,14 @@ def group_dbscan(features: jax.Array, group: jax.Array, *, num_groups: int, eps:
     valid = index < n
     safe = jnp.minimum(index, n - 1)
     slot_group = jnp.where(valid, group[safe], -1)
-    keys, core, _ = dbscan_keys(features[safe], valid, slot_group, group_min[jnp.maximum(slot_group, 0)], eps)
-    cloud_keys = jnp.where(keys >= 0, index[jnp.maximum(keys, 0)], NOISE)
+    slot_min = group_min[jnp.maximum(slot_group, 0)]
+    keys, core, _ = dbscan_keys(features[safe], valid, slot_group, slot_min, eps)
+    if split is not None:
+        keys = split(features[safe], keys, slot_min)
+    child = keys >= slots  # order keys of split children (slot domain) -> the same in the cloud's domain
+    cluster = jnp.clip(jnp.where(child, (keys - slots) // split_span, keys), 0, slots - 1)
+    cloud_keys = jnp.where(child, n + index[cluster] * split_span + (keys - slots) % split_span, index[cluster])
+    cloud_keys = jnp.where(keys >= 0, cloud_keys, NOISE)
     out = jnp.full(n, NOISE, jnp.int32).at[jnp.where(valid, index, n)].set(cloud_keys, mode="drop")
     if subsetting:  # every point of a subsetted group: the nearest core point's cluster, when within eps
         d2 = squared_distances(features, features[safe])

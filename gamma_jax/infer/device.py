@@ -32,6 +32,7 @@ from gamma_jax.data.normalize import MIN_SCALE
 from gamma_jax.infer import vote
 from gamma_jax.infer.cluster import InferConfig
 from gamma_jax.infer.dbscan import group_dbscan, scaled_min_samples_table, subset_table
+from gamma_jax.infer.split import max_children, split_order_keys
 from gamma_jax.infer.types import ArticulationEstimate, PartEstimate, empty_estimate
 from gamma_jax.model.network import NetOutput
 from gamma_jax.types import JointType
@@ -87,15 +88,19 @@ def _cloud_frame(points, finite):
     return centre, scale
 
 
-def _cluster_ids(keys, group, num_groups: int, k: int):
-    """Cluster keys -> ids 0.. in the host's part order (group, then key), -1 for noise or beyond k; and the count."""
+def _cluster_ids(keys, group, num_groups: int, k: int, span: int = 1):
+    """Cluster (order) keys -> ids 0.. in the host's part order (group, then key), -1 for noise or beyond k; and the
+    count. Keys lie below N (1 + span) (`group_dbscan`: split children above N)."""
     n = keys.shape[0]
-    index = jnp.arange(n, dtype=jnp.int32)
-    root = keys == index
-    order = jnp.argsort(jnp.where(root, jnp.maximum(group, 0) * n + index, num_groups * n + index))
-    rank = jnp.zeros(n, jnp.int32).at[order].set(index)
-    cid = jnp.where(keys >= 0, rank[jnp.maximum(keys, 0)], -1)
-    return jnp.where(cid < k, cid, -1), jnp.sum(root).astype(jnp.int32)
+    width = n * (span + 1)
+    none = num_groups * width
+    sort_key = jnp.where(keys >= 0, jnp.maximum(group, 0) * width + keys, none).astype(jnp.int32)
+    ordered = jnp.sort(sort_key)
+    first = jnp.concatenate([jnp.ones(1, bool), ordered[1:] != ordered[:-1]]) & (ordered < none)
+    rank = jnp.cumsum(first) - 1
+    position = jnp.clip(jnp.searchsorted(ordered, sort_key, side="left"), 0, n - 1)
+    cid = jnp.where(keys >= 0, rank[position], -1).astype(jnp.int32)
+    return jnp.where(cid < k, cid, -1), jnp.sum(first).astype(jnp.int32)
 
 
 def _estimate(points, outputs: NetOutput, tables: Tables, config: InferConfig) -> DeviceEstimate:
@@ -118,10 +123,15 @@ def _estimate(points, outputs: NetOutput, tables: Tables, config: InferConfig) -
     feature = jnp.where(finite[:, None], feature / scale, 0.0)
     num_groups = 2 if config.per_class else 1
     group = jnp.where(moving, point_class - 1 if config.per_class else 0, -1)
+    split, span = None, 1
+    if config.split_fraction > 0:
+        split = functools.partial(split_order_keys, fraction=config.split_fraction,
+                                  separation=config.split_separation, eps=config.split_eps_fraction * config.eps)
+        span = max_children(config.split_fraction)
     keys = group_dbscan(feature, group, num_groups=num_groups, eps=config.eps, min_samples=config.min_samples(n),
                         max_points=config.max_cluster_points, subsets=tables.subsets,
-                        scaled=tables.scaled_min_samples)
-    cid, num_clusters = _cluster_ids(keys, group, num_groups, k)
+                        scaled=tables.scaled_min_samples, split=split, split_span=span)
+    cid, num_clusters = _cluster_ids(keys, group, num_groups, k, span)
 
     sizes = vote.segment_sizes(cid, k)
     votes = [vote.segment_sum((point_class == c).astype(jnp.int32), cid, k) for c in (1, 2)]

@@ -94,7 +94,8 @@ def estimate_articulation(points, outputs: NetOutput, *, config: InferConfig = I
         if len(group) < min_samples:
             continue
         labels = dbscan_labels(feature6[group], config.eps, min_samples, config.max_cluster_points,
-                               config.split_fraction, config.split_separation)
+                               config.split_fraction, config.split_separation, config.split_method,
+                               config.split_eps_fraction)
         for label in np.unique(labels[labels >= 0]):
             indices = group[labels == label]
             votes = np.bincount(point_class[indices], minlength=NUM_CLASSES)
