@@ -36,7 +36,7 @@ from gamma_jax.data.config import get_config as get_data_config
 from gamma_jax.data.frames import up_in_camera
 from gamma_jax.data.online import render_pool
 from gamma_jax.infer import device
-from gamma_jax.infer.cluster import InferConfig
+from gamma_jax.infer.cluster import InferConfig, gpu_config
 from gamma_jax.infer.estimate import estimate_articulation
 from gamma_jax.infer.predict import load_predictor, predict, predict_batch
 from gamma_jax.provenance import device_description, git_commit
@@ -138,8 +138,10 @@ def markdown(report: dict) -> str:
     lines = [f"# Cloud-to-model latency ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`, checkpoint `{report['checkpoint']}`, "
              f"{report['clouds']} clouds of {report['num_points']} points ({', '.join(report['cloud_kinds'])}); "
-             "infer config: the default `InferConfig` without the HDBSCAN split (the device path has none, so both "
-             "rows cluster alike), `clusterer` set per row.", "",
+             + ("infer config: the default `InferConfig` without the HDBSCAN split (the device path has none, so "
+                "both rows cluster alike), `clusterer` set per row." if report.get("split", "none") == "none" else
+                "infer config: the `gpu` preset's (`infer.cluster.gpu_config`: the split of chained clusters with "
+                "DBSCAN-made children, which both clusterers run), `clusterer` set per row."), "",
              "| FPS mode | clusterer | cloud -> model median (ms) | p90 (ms) | network median (ms) "
              "| clustering + voting median (ms) | p90 (ms) |", "|---|---|---|---|---|---|---|"]
     for row in report["modes"]:
@@ -163,8 +165,11 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def row_config(clusterer: str) -> InferConfig:
-    """A row's clustering: the default without the host-only HDBSCAN split, so the two clusterers compare."""
+def row_config(clusterer: str, split: str = "none") -> InferConfig:
+    """A row's clustering, the same for both clusterers so that they compare: the default without the host-only
+    HDBSCAN split ("none"), or the gpu preset's split with DBSCAN-made children ("dbscan")."""
+    if split == "dbscan":
+        return dataclasses.replace(gpu_config(), clusterer=clusterer)
     return InferConfig(clusterer=clusterer, split_fraction=0.0)
 
 
@@ -179,6 +184,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--batch", type=int, default=32, help="clouds a call for the throughput rows (0: skip)")
     parser.add_argument("--backend", default="polytope", help="renderer of the clouds")
+    parser.add_argument("--split", choices=["none", "dbscan"], default="none",
+                        help="none: DBSCAN alone; dbscan: the gpu preset's split of chained clusters (both clusterers)")
     parser.add_argument("--quick", action="store_true", help="2 clouds, 2 repeats, exact FPS, batch 4 (CPU smoke run)")
     args = parser.parse_args()
     if args.quick:
@@ -192,7 +199,7 @@ def main() -> None:
               "checkpoint": predictor.source, "net": predictor.net_config.name,
               "num_points": predictor.net_config.num_points, "clouds": len(clouds),
               "cloud_kinds": sorted({label.split("/")[0] for label, _, _ in clouds}), "repeats": args.repeats,
-              "infer_config": dataclasses.asdict(row_config("sklearn")),
+              "infer_config": dataclasses.asdict(row_config("sklearn", args.split)), "split": args.split,
               "command": "python experiments/bench_latency.py " + " ".join(
                   f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
                   if v not in (None, False) and k not in ("quick", "modes", "clusterers"))
@@ -209,7 +216,7 @@ def main() -> None:
     for fps in args.modes:
         estimates = {}
         for clusterer in args.clusterers:
-            config = row_config(clusterer)
+            config = row_config(clusterer, args.split)
             row, estimates[clusterer] = time_mode(args.checkpoint, fps, clouds, args.repeats, config)
             modes.append(row)
             write(row)
@@ -219,7 +226,7 @@ def main() -> None:
                 write({"agreement": fps})
         for clusterer in args.clusterers if args.batch else ():
             rates.append(throughput(args.checkpoint, fps, clouds, args.batch, args.repeats,
-                                    row_config(clusterer)))
+                                    row_config(clusterer, args.split)))
             write(rates[-1])
     print(markdown(report), flush=True)
     print(f"jax backend {jax.default_backend()}", flush=True)

@@ -32,8 +32,9 @@ split; the measured effect of every option is in experiments/results/diagnose_mo
   (scikit-learn; it follows density valleys where DBSCAN chains two neighbouring parts' smeared votes into one) and
   split when at least two of HDBSCAN's children each hold `split_fraction` of it and their median votes lie
   `split_separation` (default 0.2) apart. Chosen on validation (experiments/results/ablate_clusterers*: AP75 +10.7
-  on 64 objects, mostly double-door refrigerators). Host path only: the `jax` clusterer has no HDBSCAN, so it needs
-  `split_fraction=0` (the `gpu` preset sets it).
+  on 64 objects, mostly double-door refrigerators). HDBSCAN is host-only; `split_method="dbscan"` takes the
+  children from DBSCAN at `split_eps_fraction` x eps instead, which the `jax` clusterer also runs
+  (`gamma_jax.infer.split`; the `gpu` preset), and scores alike on validation (ablate_split_methods).
 Whatever the estimator, the returned origin is the point of the estimated axis line nearest the part's predicted
 centroid (the median of p + o): the line is unchanged, and the origin sits beside the part.
 
@@ -83,7 +84,7 @@ class InferConfig:
     split_fraction: float = 0.2  # split a DBSCAN cluster whose HDBSCAN children each hold this much of it (0: off)
     split_separation: float = 0.2  # ... when their median votes lie at least this far apart (normalised units)
     split_method: str = "hdbscan"  # ... children from "hdbscan" (scikit-learn) | "dbscan" (DBSCAN at a smaller eps)
-    split_eps_fraction: float = 0.5  # "dbscan": the children's DBSCAN radius, a fraction of eps
+    split_eps_fraction: float = 0.6  # "dbscan": the children's DBSCAN radius, a fraction of eps (validation-chosen)
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
@@ -124,10 +125,11 @@ def robust_config() -> InferConfig:
 
 
 def gpu_config() -> InferConfig:
-    """The default with clustering and voting on the accelerator (`gamma_jax.infer.device`), without the HDBSCAN
-    split (the device has none): the same parts as the scikit-learn path with `split_fraction=0`
-    (tests/infer/test_device_estimate.py), without the trip to the host."""
-    return InferConfig(clusterer="jax", split_fraction=0.0)
+    """The default with clustering and voting on the accelerator (`gamma_jax.infer.device`), the split's children
+    made by DBSCAN at 0.6 eps instead of HDBSCAN (which has no fixed-shape form): the same parts as the scikit-learn
+    path with the same settings (tests/infer/test_device_split.py), without the trip to the host. On validation the
+    two splits score alike (experiments/results/ablate_split_methods/)."""
+    return InferConfig(clusterer="jax", split_method="dbscan")
 
 
 def split_config() -> InferConfig:

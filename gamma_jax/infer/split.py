@@ -3,8 +3,8 @@ children (`InferConfig.split_method="dbscan"`), fixed-shape and jitted inside `g
 
 Why: DBSCAN chains two neighbouring parts into one cluster wherever their smeared centroid votes touch; re-clustering
 each cluster at a smaller radius finds the density valley between them. The host's default asks HDBSCAN for the
-children, which has no fixed-shape form; DBSCAN at `split_eps_fraction` x eps does, and on validation it splits the
-same clusters (experiments/results/ablate_split_methods/).
+children, which has no fixed-shape form; DBSCAN at `split_eps_fraction` x eps does, and on validation the two score
+alike (experiments/results/ablate_split_methods/).
 
 The host rules, each reproduced (tests/infer/test_device_split.py checks labels against the host's):
 - a cluster is tried when it has >= 4 max(2, min_samples) rows and fraction x rows >= 2;

@@ -159,7 +159,8 @@ def test_config_validates_the_clusterer():
 def test_fused_predict_with_the_shipped_cpu_weights_equals_the_host():
     """Real network outputs (the shipped 2048-point cpu weights on two synthetic cabinets, off their training
     distribution: 7-8 fragmented parts a cloud, with point features): `predict_batch` with the gpu preset (network,
-    clustering and voting in one device call) = `predict` with the host clusterer, cloud by cloud."""
+    clustering and voting in one device call, its DBSCAN-made split included) = `predict` with the host clusterer
+    and the same settings, cloud by cloud."""
     from gamma_jax.assets import checkpoint
     from gamma_jax.infer import gpu_config
     from gamma_jax.infer.predict import load_predictor, predict, predict_batch
@@ -170,6 +171,6 @@ def test_fused_predict_with_the_shipped_cpu_weights_equals_the_host():
     clouds = np.stack([synthetic_scene(2048, seed=seed)["points"] for seed in range(2)])
     fused = predict_batch(clouds, predictor, gpu_config())
     for cloud, ours in zip(clouds, fused):
-        host = predict(cloud, predictor, InferConfig(split_fraction=0.0))
+        host = predict(cloud, predictor, dataclasses.replace(gpu_config(), clusterer="sklearn"))  # the same split
         assert len(host.parts) >= 3 and host.parts[0].feature is not None
         assert_same_estimate(host, ours)

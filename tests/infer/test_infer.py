@@ -243,7 +243,8 @@ def test_split_chained_separates_two_parts_that_dbscan_chains_and_keeps_one_part
     preset = configs.get("infer", "split")  # `--infer split` on the command line: the default, spelled out
     assert (preset.split_fraction, preset.split_separation, preset.clusterer) == (0.2, 0.2, "sklearn")
     assert preset == InferConfig() and configs.get("infer", "dbscan").split_fraction == 0.0
-    assert configs.get("infer", "gpu").split_fraction == 0.0  # the device clusterer has no HDBSCAN split
+    gpu = configs.get("infer", "gpu")  # the device clusterer splits with DBSCAN-made children (no HDBSCAN there)
+    assert (gpu.clusterer, gpu.split_method, gpu.split_fraction, gpu.split_eps_fraction) == ("jax", "dbscan", 0.2, 0.6)
     for bad in ({"split_fraction": 0.5}, {"split_fraction": -0.1}, {"split_separation": -1.0},
                 {"split_fraction": float("nan")}, {"split_separation": float("nan")},
                 {"split_fraction": 0.2, "clusterer": "jax"}, {"clusterer": "jax"}):
