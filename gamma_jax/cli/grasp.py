@@ -132,7 +132,8 @@ def eval_manipulation(args: argparse.Namespace) -> int:
     scorer = load_scorer_for(predictor, args.scorer) if args.variant in ("full", "no-adaptation", "oracle") else None
     results = run_manipulation_benchmark(benchmark_objects(args), predictor, scorer, render, parse_tasks(args.tasks),
                                          args.variant, config, seed=args.seed, engine_name=args.engine,
-                                         cache_dir=args.cache_dir, deadline_s=args.deadline)
+                                         cache_dir=args.cache_dir, deadline_s=args.deadline,
+                                         infer_config=preset(args, "infer", args.infer))
     write_manipulation_report(results, args.out, _command())
     print_json({"out": args.out, "per_task": results["per_task"], "refit": results["refit"]})
     return 0
@@ -192,7 +193,8 @@ def register_eval(eval_sub) -> None:
     manip = eval_sub.add_parser("manipulation", help="push/pull door/drawer success (Table II) -> FILE.json + .md")
     _benchmark_arguments(manip)
     add_preset(manip, "manip", "cpu", what="trials, proposals and the receding-horizon loop")
-    add_overrides(manip, ("manip", "render", "data"))
+    add_preset(manip, "infer", "default", flag="--infer", what="clustering and voting (gpu: on the accelerator)")
+    add_overrides(manip, ("manip", "render", "data", "infer"))
     manip.add_argument("--tasks", default="push-door,pull-door,push-drawer,pull-drawer")
     manip.add_argument("--trials", type=int, default=5, help="trials a task and object (the paper: 5)")
     manip.add_argument("--variant", default="full", choices=("full", "no-affordance", "no-adaptation", "oracle"))

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import json
 import tempfile
@@ -14,12 +15,16 @@ import time
 from pathlib import Path
 
 from gamma_jax.eval.manipulation import ManipBenchConfig, run_object, summarise
+from gamma_jax.infer.cluster import InferConfig
 
 
 def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks, variant: str,
                                config: ManipBenchConfig, *, seed: int, engine_name: str = "native", gripper=None,
-                               cache_dir=None, progress: bool = True, deadline_s: float | None = None) -> dict:
-    """`objects`: (name, category, ArticulatedObject) triples; `scorer`: (ScorerConfig, params) or None.
+                               cache_dir=None, progress: bool = True, deadline_s: float | None = None,
+                               infer_config=None) -> dict:
+    """`objects`: (name, category, ArticulatedObject) triples; `scorer`: (ScorerConfig, params) or None;
+    `infer_config`: the clustering (None: the default `InferConfig`; clusterer "jax" clusters each object's batch
+    of trials in one device call).
 
     `deadline_s`: start no new object after this many seconds (a time-boxed run); the record then says how many of
     the objects ran (`objects`, `objects_requested`)."""
@@ -46,7 +51,7 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
             engine = make_rollout(gscene, engine_name)
             try:
                 out = run_object(gscene, engine, predictor, scorer, render_config, tasks, variant, config,
-                                 seed + index, 2 * gscene.scene.radius, category)
+                                 seed + index, 2 * gscene.scene.radius, category, infer_config)
             finally:
                 getattr(engine, "close", lambda: None)()
             for row in out["trials"]:
@@ -67,6 +72,7 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
             "trials": trials, "absent": absent, "n_trials": len(trials), "physics_steps": steps, "seconds": seconds,
             "trials_per_minute": 60.0 * len(trials) / max(seconds, 1e-9), **steady_state(timing),
             "per_object_timing": timing, "engine": engine_name, "seed": seed,
+            "infer": dataclasses.asdict(infer_config or InferConfig()),
             "trials_per_task_and_object": config.trials, "commit": git_commit(), "device": device_description(),
             "date": datetime.date.today().isoformat()}
 

@@ -125,20 +125,25 @@ def prepare_trials(trials, gscene: GripperScene, predictor, scorer, render_confi
     ups = np.asarray(rendered["camera_rotation"], np.float64)[:, 2]
     pad = lambda x: np.concatenate([x, np.repeat(x[-1:], size - count, axis=0)])  # noqa: E731
     outputs = predictor(pad(points), up=pad(ups))
+    estimates = [None] * count
+    if infer_config is not None and infer_config.clusterer == "jax":  # the batch's clustering in one device call
+        from gamma_jax.infer import estimate_batch
+
+        estimates = estimate_batch(pad(points), outputs, config=infer_config)[:count]
     prepared = []
     for i, (task, setup, key, rng) in enumerate(trials):
         arrays = {name: value[i:i + 1] for name, value in rendered.items()}
         prepared.append(_prepare_rendered(task, setup, key, gscene, predictor, scorer, arrays,
                                           jax.tree.map(lambda value: value[i], outputs), variant, config, rng,
-                                          infer_config, stage))
+                                          infer_config, stage, estimates[i]))
     return prepared
 
 
 def _prepare_rendered(task: Task, setup, key, gscene: GripperScene, predictor, scorer, arrays: dict, outputs,
                       variant: str, config: ManipBenchConfig, rng: np.random.Generator, infer_config,
-                      stage) -> PreparedTrial:
-    """One trial from its rendered cloud (`arrays`, a batch of one) and the network's `outputs` on it; `key` draws
-    its proposals."""
+                      stage, estimate=None) -> PreparedTrial:
+    """One trial from its rendered cloud (`arrays`, a batch of one) and the network's `outputs` on it (and its
+    `estimate` when the batch was clustered already); `key` draws its proposals."""
     from gamma_jax.eval.metrics import iou_matrix
     from gamma_jax.infer import InferConfig, estimate_articulation
 
@@ -151,7 +156,8 @@ def _prepare_rendered(task: Task, setup, key, gscene: GripperScene, predictor, s
     if target.sum() < 20:
         return PreparedTrial({**record, "failure": "target part not visible"}, arrays)
     up = rotation_wc[2]
-    estimate = estimate_articulation(points, outputs, config=infer_config or InferConfig())
+    if estimate is None:
+        estimate = estimate_articulation(points, outputs, config=infer_config or InferConfig())
     if variant == "oracle":
         from gamma_jax.infer.estimate import PartEstimate
 

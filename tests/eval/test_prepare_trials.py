@@ -84,3 +84,35 @@ def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene):
             np.testing.assert_allclose(batch[t].record["position"], one.record["position"], atol=1e-4)
             np.testing.assert_allclose(batch[t].record["axis"], one.record["axis"], atol=1e-3)
     assert sum(not b.record["failure"] for b in batch) >= 1  # something was prepared, not every trial failed
+
+
+@pytest.mark.slow
+def test_device_clustering_of_the_batch_chooses_what_the_host_chooses(cabinet_scene):
+    """`--infer gpu`: the batch's clouds clustered in one device call (with the DBSCAN-made split) give each trial
+    the part, failure and grasp that the host clusterer with the same settings gives it."""
+    from gamma_jax.infer import gpu_config
+    from gamma_jax.infer.predict import load_predictor
+
+    predictor = load_predictor(None)
+    render = render_config(predictor.net_config.num_points)
+    scene, model = cabinet_scene.scene, cabinet_scene.model
+    adr = model.jnt_qposadr[scene.part_joints]
+    rng = np.random.default_rng(7)
+    drawn = []
+    for t, task in enumerate(parse_tasks("push-door,pull-door,pull-drawer")):
+        setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
+                             2 * scene.radius)
+        drawn.append((task, setup, jax.random.key(20 + t), choice_stream(1, t, 0)))
+    device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP, gpu_config())
+    host = prepare_trials([(t, s, k, choice_stream(1, i, 0)) for i, (t, s, k, _) in enumerate(drawn)], cabinet_scene,
+                          predictor, None, render, "no-affordance", CHEAP,
+                          dataclasses.replace(gpu_config(), clusterer="sklearn"))
+    for ours, theirs in zip(device, host):
+        assert ours.record["failure"] == theirs.record["failure"]
+        assert len(ours.estimate.parts) == len(theirs.estimate.parts)
+        for a, b in zip(ours.estimate.parts, theirs.estimate.parts):
+            np.testing.assert_array_equal(a.point_indices, b.point_indices)
+        if not theirs.record["failure"]:
+            assert ours.index == theirs.index
+            np.testing.assert_allclose(ours.record["position"], theirs.record["position"], atol=1e-4)
+    assert sum(not d.record["failure"] for d in device) >= 1
