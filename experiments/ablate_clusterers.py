@@ -40,6 +40,10 @@ VARIANT_SETS = {
                       "HDBSCAN split (default)": InferConfig(),
                       **{f"DBSCAN split, eps x {f:g}": InferConfig(split_method="dbscan", split_eps_fraction=f)
                          for f in (0.4, 0.5, 0.6, 0.7)}},
+    # points marked moving by their summed moving probability (InferConfig.moving_threshold), the default otherwise
+    "moving-threshold": {"argmax (default)": InferConfig(),
+                         **{f"moving probability >= {t:g}": InferConfig(moving_threshold=t)
+                            for t in (0.5, 0.4, 0.3, 0.2)}},
 }
 VARIANTS = VARIANT_SETS["hdbscan"]
 
@@ -71,7 +75,8 @@ def main() -> None:
     parser.add_argument("--closed-fraction", type=float, default=1.0, help="the nearly-closed pass's closed_fraction")
     parser.add_argument("--backend", default="native")
     parser.add_argument("--variants", choices=sorted(VARIANT_SETS), default="hdbscan",
-                        help="hdbscan: session 15's split settings; split-methods: DBSCAN-made children against HDBSCAN's")
+                        help="hdbscan: session 15's split settings; split-methods: DBSCAN-made children against HDBSCAN's; "
+                        "moving-threshold: the summed moving probability that marks a point moving")
     args = parser.parse_args()
     if args.limit < 1 or args.views < 1:
         parser.error(f"--limit {args.limit} and --views {args.views}: both need to be at least 1")

@@ -85,6 +85,8 @@ class InferConfig:
     split_separation: float = 0.2  # ... when their median votes lie at least this far apart (normalised units)
     split_method: str = "hdbscan"  # ... children from "hdbscan" (scikit-learn) | "dbscan" (DBSCAN at a smaller eps)
     split_eps_fraction: float = 0.6  # "dbscan": the children's DBSCAN radius, a fraction of eps (validation-chosen)
+    moving_threshold: float = 0.0  # > 0: a point moves when its two moving classes' probabilities sum to >= this
+    # (its class the likelier of the two); 0: the argmax class, as the authors
 
     def __post_init__(self):
         if self.axis_estimator not in AXIS_ESTIMATORS:
@@ -93,6 +95,8 @@ class InferConfig:
             raise ValueError(f"origin_estimator {self.origin_estimator!r}: expected one of {ORIGIN_ESTIMATORS}")
         if self.clusterer not in CLUSTERERS:
             raise ValueError(f"clusterer {self.clusterer!r}: expected one of {CLUSTERERS}")
+        if not 0.0 <= self.moving_threshold < 1.0:
+            raise ValueError(f"moving_threshold must lie in [0, 1), got {self.moving_threshold}")
         if self.split_method not in SPLIT_METHODS:
             raise ValueError(f"split_method {self.split_method!r}: expected one of {SPLIT_METHODS}")
         if not 0.0 < self.split_eps_fraction < 1.0:

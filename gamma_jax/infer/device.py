@@ -114,6 +114,9 @@ def _estimate(points, outputs: NetOutput, tables: Tables, config: InferConfig) -
     point_class = jnp.argmax(jnp.where(finite_logits, logits, -jnp.inf), axis=1).astype(jnp.int32)
     point_class = jnp.where(jnp.any(finite_logits, axis=1), point_class, 0)
     probs = jax.nn.softmax(clean(logits), axis=1)
+    if config.moving_threshold > 0:  # as the host: moving by the summed moving probability
+        moves = finite & (probs[:, 1] + probs[:, 2] >= config.moving_threshold)
+        point_class = jnp.where(moves, jnp.where(probs[:, 2] > probs[:, 1], 2, 1), 0).astype(jnp.int32)
     moving = finite & (point_class != 0)
     points, offset, projection, direction = (clean(x) for x in (points, offset, projection, direction))
     centre, scale = _cloud_frame(points, finite)

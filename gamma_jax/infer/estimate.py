@@ -79,6 +79,9 @@ def estimate_articulation(points, outputs: NetOutput, *, config: InferConfig = I
     point_class = np.argmax(np.where(np.isfinite(seg_logits), seg_logits, -np.inf), axis=1)
     point_class = np.where(np.isfinite(seg_logits).any(axis=1), point_class, 0)
     probs = softmax(np.where(finite[:, None], seg_logits, 0.0), axis=1)
+    if config.moving_threshold > 0:  # moving by the summed moving probability, not the argmax
+        moves = finite & (probs[:, 1] + probs[:, 2] >= config.moving_threshold)
+        point_class = np.where(moves, np.where(probs[:, 2] > probs[:, 1], 2, 1), 0)
     moving = finite & (point_class != 0)
     if not moving.any():
         return empty_estimate(point_class, f"no moving points: all {n} points were predicted static"

@@ -67,7 +67,8 @@ def scene():
 
 CONFIGS = {"default": InferConfig(split_fraction=0.0), "robust": dataclasses.replace(robust_config(), split_fraction=0.0),
            "authors": authors_config(), "joint-clustering": InferConfig(per_class=False, split_fraction=0.0),
-           "subset": InferConfig(max_cluster_points=150, split_fraction=0.0)}
+           "subset": InferConfig(max_cluster_points=150, split_fraction=0.0),
+           "moving-threshold": InferConfig(split_fraction=0.0, moving_threshold=0.3)}
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))

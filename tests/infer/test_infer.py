@@ -250,3 +250,21 @@ def test_split_chained_separates_two_parts_that_dbscan_chains_and_keeps_one_part
                 {"split_fraction": 0.2, "clusterer": "jax"}, {"clusterer": "jax"}):
         with pytest.raises(ValueError, match="split"):
             InferConfig(**bad)
+
+
+def test_moving_threshold_marks_points_by_their_summed_moving_probability():
+    """A point whose static class wins the argmax but whose two moving classes together pass the threshold moves,
+    with the likelier moving class; the default (0) is the argmax."""
+    rng = np.random.default_rng(0)
+    n = 400
+    points = rng.uniform(-0.5, 0.5, (n, 3)).astype(np.float32)
+    logits = np.tile(np.log(np.float32([0.4, 0.35, 0.25])), (n, 1))  # static argmax, moving sum 0.6
+    zeros = np.zeros((n, 3), np.float32)
+    outputs = NetOutput(logits, zeros, zeros, np.tile(np.float32([0, 0, 1]), (n, 1)), None)
+    plain = estimate_articulation(points, outputs, config=InferConfig())
+    assert plain.is_empty and np.all(plain.point_class == 0)
+    marked = estimate_articulation(points, outputs, config=InferConfig(moving_threshold=0.55))
+    assert np.all(marked.point_class == 1) and len(marked.parts) == 1  # all votes at one centroid: one part
+    assert np.all(estimate_articulation(points, outputs, config=InferConfig(moving_threshold=0.65)).point_class == 0)
+    with pytest.raises(ValueError, match="moving_threshold"):
+        InferConfig(moving_threshold=1.0)
