@@ -133,7 +133,8 @@ def eval_manipulation(args: argparse.Namespace) -> int:
     results = run_manipulation_benchmark(benchmark_objects(args), predictor, scorer, render, parse_tasks(args.tasks),
                                          args.variant, config, seed=args.seed, engine_name=args.engine,
                                          cache_dir=args.cache_dir, deadline_s=args.deadline,
-                                         infer_config=preset(args, "infer", args.infer))
+                                         infer_config=preset(args, "infer", args.infer),
+                                         object_batch=args.object_batch)
     write_manipulation_report(results, args.out, _command())
     print_json({"out": args.out, "per_task": results["per_task"], "refit": results["refit"]})
     return 0
@@ -200,6 +201,8 @@ def register_eval(eval_sub) -> None:
     manip.add_argument("--variant", default="full", choices=("full", "no-affordance", "no-adaptation", "oracle"))
     manip.add_argument("--deadline", type=float, default=None,
                        help="seconds: start no new object after this (the record says how many ran)")
+    manip.add_argument("--object-batch", type=int, default=1,
+                       help="objects executed together, each segment's refits of all their trials in one batch")
     manip.set_defaults(func=eval_manipulation)
 
     table2 = eval_sub.add_parser("table2", help="Table II from `eval manipulation` records -> table2.md/.json/.png")

@@ -14,20 +14,21 @@ import tempfile
 import time
 from pathlib import Path
 
-from gamma_jax.eval.manipulation import ManipBenchConfig, run_object, summarise
+from gamma_jax.eval.manipulation import ManipBenchConfig, run_objects, summarise
 from gamma_jax.infer.cluster import InferConfig
 
 
 def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks, variant: str,
                                config: ManipBenchConfig, *, seed: int, engine_name: str = "native", gripper=None,
                                cache_dir=None, progress: bool = True, deadline_s: float | None = None,
-                               infer_config=None) -> dict:
+                               infer_config=None, object_batch: int = 1) -> dict:
     """`objects`: (name, category, ArticulatedObject) triples; `scorer`: (ScorerConfig, params) or None;
     `infer_config`: the clustering (None: the default `InferConfig`; clusterer "jax" clusters each object's batch
-    of trials in one device call).
+    of trials in one device call); `object_batch`: objects whose executions are stepped together, each segment's
+    refits of all their trials in one batch (`eval.manipulation.run_objects`; 1: one object at a time).
 
-    `deadline_s`: start no new object after this many seconds (a time-boxed run); the record then says how many of
-    the objects ran (`objects`, `objects_requested`)."""
+    `deadline_s`: start no new object (group) after this many seconds (a time-boxed run); the record then says how
+    many of the objects ran (`objects`, `objects_requested`)."""
     from tqdm import tqdm
 
     from gamma_jax.objects.mjcf import convert
@@ -36,50 +37,62 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
     from gamma_jax.sim.rollout import make_rollout
 
     gripper = gripper or GripperConfig.cpu()
+    if object_batch < 1:
+        raise ValueError(f"object_batch must be >= 1, got {object_batch}")
     trials, absent, steps, timing = [], {}, 0, []
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
-        bar = tqdm(objects, desc=f"manipulation ({variant})", unit="obj", disable=not progress, dynamic_ncols=True)
+        bar = tqdm(total=len(objects), desc=f"manipulation ({variant})", unit="obj", disable=not progress,
+                   dynamic_ncols=True)
         ran = 0
-        for index, (name, category, obj) in enumerate(bar):
+        for first in range(0, len(objects), object_batch):
             if deadline_s is not None and time.perf_counter() - started > deadline_s:
                 break
-            ran += 1
-            object_start = time.perf_counter()
-            result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
-            gscene = build_gripper_scene(result.xml_path, gripper)
-            engine = make_rollout(gscene, engine_name)
+            group_start = time.perf_counter()
+            group, engines = [], []
             try:
-                out = run_object(gscene, engine, predictor, scorer, render_config, tasks, variant, config,
-                                 seed + index, 2 * gscene.scene.radius, category, infer_config)
+                for index in range(first, min(first + object_batch, len(objects))):
+                    name, category, obj = objects[index]
+                    result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
+                    gscene = build_gripper_scene(result.xml_path, gripper)
+                    engines.append(make_rollout(gscene, engine_name))
+                    group.append((name, (gscene, engines[-1], seed + index, 2 * gscene.scene.radius, category)))
+                outs = run_objects([item for _, item in group], predictor, scorer, render_config, tasks, variant,
+                                   config, infer_config)
             finally:
-                getattr(engine, "close", lambda: None)()
-            for row in out["trials"]:
-                row["object"] = name
-            trials += out["trials"]
-            absent[name] = out["absent"]
-            steps += out["steps"]
-            timing.append({"object": name, "trials": len(out["trials"]), "steps": out["steps"],
-                           "seconds": time.perf_counter() - object_start, "prepare_s": out["prepare_s"],
-                           "execute_s": out["execute_s"]})
+                for engine in engines:
+                    getattr(engine, "close", lambda: None)()
+            ran += len(group)
+            for (name, _), out in zip(group, outs):
+                for row in out["trials"]:
+                    row["object"] = name
+                trials += out["trials"]
+                absent[name] = out["absent"]
+                steps += out["steps"]
+            timing.append({"object": ",".join(name for name, _ in group), "objects": len(group),
+                           "trials": sum(len(out["trials"]) for out in outs), "steps": sum(o["steps"] for o in outs),
+                           "seconds": time.perf_counter() - group_start,
+                           "prepare_s": sum(out["prepare_s"] for out in outs), "execute_s": outs[0]["execute_s"]})
+            bar.update(len(group))
             done = [r for r in trials if "final" in r]
             bar.set_postfix(trials=len(trials), success=f"{sum(r['success'] for r in trials) / max(len(trials), 1):.2f}",
                             ran=len(done))
+        bar.close()
     seconds = time.perf_counter() - started
     summary = summarise(trials, tasks)
     return {**summary, "variant": variant, "tasks": [t.name for t in tasks], "objects": ran,
             "objects_requested": len(objects), "deadline_s": deadline_s,
             "trials": trials, "absent": absent, "n_trials": len(trials), "physics_steps": steps, "seconds": seconds,
             "trials_per_minute": 60.0 * len(trials) / max(seconds, 1e-9), **steady_state(timing),
-            "per_object_timing": timing, "engine": engine_name, "seed": seed,
+            "per_object_timing": timing, "object_batch": object_batch, "engine": engine_name, "seed": seed,
             "infer": dataclasses.asdict(infer_config or InferConfig()),
             "trials_per_task_and_object": config.trials, "commit": git_commit(), "device": device_description(),
             "date": datetime.date.today().isoformat()}
 
 
 def steady_state(timing: list[dict]) -> dict:
-    """Throughput without the first object (which pays every compile): trials/min, physics steps a trial, and the
-    share of time in perception + grasp choice vs execution; None with fewer than two objects."""
+    """Throughput without the first object or group (which pays every compile): trials/min, physics steps a trial,
+    and the share of time in perception + grasp choice vs execution; None with fewer than two of them."""
     rest = [t for t in timing[1:] if t["trials"]]
     if not rest:
         return {"steady_trials_per_minute": None, "steady_prepare_fraction": None, "steps_per_trial": None}

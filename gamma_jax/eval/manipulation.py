@@ -24,7 +24,8 @@ from gamma_jax import kinematics
 from gamma_jax.grasp import affordance
 from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose
 from gamma_jax.grasp.types import ProposalKind, take
-from gamma_jax.manip.execute import ExecuteConfig, execute, padded_size, tip_offset
+from gamma_jax.manip.batching import run_alone
+from gamma_jax.manip.execute import ExecuteConfig, execute_steps, padded_size, tip_offset
 from gamma_jax.manip.tasks import Task, outcome, sample_trial
 from gamma_jax.manip.types import JointEstimate, stack
 from gamma_jax.sim.gripper import GripperScene
@@ -236,13 +237,56 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
                config: ManipBenchConfig, seed: int, diagonal: float, category: str, infer_config=None) -> dict:
     """Every trial of every task on one object: {"trials": [records], "absent": [task names], "steps": int,
     "prepare_s": perception + grasp choice, "execute_s": the batched execution with its refits}."""
+    return run_objects([(gscene, engine, seed, diagonal, category)], predictor, scorer, render_config, tasks,
+                       variant, config, infer_config)[0]
+
+
+def run_objects(objects, predictor, scorer, render_config, tasks, variant: str, config: ManipBenchConfig,
+                infer_config=None) -> list[dict]:
+    """`run_object` for several objects, their executions stepped together so that each segment's refits of
+    every object's trials run as one batch (`manip.batching.run_together`). `objects`: (gscene, engine, seed,
+    diagonal, category) tuples. Each object's "execute_s" is the group's shared execution time."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}: expected one of {VARIANTS}")
+    from gamma_jax.manip.batching import run_together
+
+    staged = []
+    for gscene, engine, seed, diagonal, category in objects:
+        object_start = time.perf_counter()
+        drawn, absent = _draw_trials(gscene, tasks, config, seed, diagonal)
+        details = prepare_trials(drawn, gscene, predictor, scorer, render_config, variant, config, infer_config)
+        prepared = [(setup, done.record) for (_, setup, _, _), done in zip(drawn, details)]
+        runnable = [(s, r) for s, r in prepared if not r["failure"]]
+        steps = _execution_steps(gscene, engine, runnable, variant, config) if runnable else None
+        staged.append((prepared, runnable, steps, absent, time.perf_counter() - object_start))
+    prepared_at = time.perf_counter()
+    running = [i for i, stage in enumerate(staged) if stage[2] is not None]
+    executions = dict(zip(running, run_together([staged[i][2] for i in running], config.execute.refit)))
+    execute_s = time.perf_counter() - prepared_at
+    results = []
+    for i, ((gscene, _, _, diagonal, category), (prepared, runnable, _, absent, prepare_s)) in enumerate(
+            zip(objects, staged)):
+        done = executions.get(i)
+        if done is not None:
+            record_outcomes(done, runnable, diagonal)
+        trials = []
+        for setup, record in prepared:
+            if record["failure"]:
+                record.update(success=False, moved=False, normalised_distance=1.0)
+            trials.append({k: _plain(v) for k, v in record.items() if k not in ("object_qpos",)}
+                          | {"category": category})
+        results.append({"trials": trials, "absent": sorted(set(absent)),
+                        "steps": 0 if done is None else done.physics_steps * len(runnable), "prepare_s": prepare_s,
+                        "execute_s": execute_s})
+    return results
+
+
+def _draw_trials(gscene: GripperScene, tasks, config: ManipBenchConfig, seed: int, diagonal: float):
+    """The object's drawn trials, (task, setup, key, choice stream) each, and the tasks it has no part for."""
     rng = np.random.default_rng(seed)  # draws the trials only: every variant runs the same ones
     scene, model = gscene.scene, gscene.model
     adr = model.jnt_qposadr[scene.part_joints]
     drawn, absent = [], []
-    started = time.perf_counter()
     for t, task in enumerate(tasks):
         for trial in range(config.trials):
             setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
@@ -252,21 +296,19 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
                 break
             key = jax.random.fold_in(jax.random.key(seed % 2**31), 100 * t + trial)
             drawn.append((task, setup, key, choice_stream(seed, t, trial)))
-    details = prepare_trials(drawn, gscene, predictor, scorer, render_config, variant, config, infer_config)
-    prepared = [(setup, done.record) for (_, setup, _, _), done in zip(drawn, details)]
-    runnable = [(s, r) for s, r in prepared if not r["failure"]]
-    prepared_at = time.perf_counter()
-    done = execute_prepared(gscene, engine, runnable, variant, config, diagonal)
-    executed_at = time.perf_counter()
-    steps = 0 if done is None else done.physics_steps * len(runnable)
-    trials = []
-    for setup, record in prepared:
-        if record["failure"]:
-            record.update(success=False, moved=False, normalised_distance=1.0)
-        trials.append({k: _plain(v) for k, v in record.items() if k not in ("object_qpos",)}
-                      | {"category": category})
-    return {"trials": trials, "absent": sorted(set(absent)), "steps": steps, "prepare_s": prepared_at - started,
-            "execute_s": executed_at - prepared_at}
+    return drawn, absent
+
+
+def _execution_steps(gscene: GripperScene, engine, runnable, variant: str, config: ManipBenchConfig):
+    """The `manip.execute.execute_steps` generator of an object's runnable trials, as one batch."""
+    joints = stack([JointEstimate.create(r["joint_type"], r["axis"], r["origin"]) for _, r in runnable])
+    return execute_steps(gscene, engine, np.stack([r["object_qpos"] for _, r in runnable]),
+                         np.array([r["part"] for _, r in runnable]), joints,
+                         np.stack([r["position"] for _, r in runnable]), np.stack([r["rotation"] for _, r in runnable]),
+                         np.array([r["width"] for _, r in runnable]), np.array([r["push"] for _, r in runnable]),
+                         np.array([r["goal_psi"] for _, r in runnable]), config.execute,
+                         adaptive=variant in ("full", "no-affordance"),
+                         back_push=np.array([bool(r.get("back_push", False)) for _, r in runnable]))
 
 
 def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, config: ManipBenchConfig,
@@ -276,14 +318,13 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
     `manip.execute.Execution` (None when there is nothing to run)."""
     if not runnable:
         return None
-    joints = stack([JointEstimate.create(r["joint_type"], r["axis"], r["origin"]) for _, r in runnable])
-    done = execute(gscene, engine, np.stack([r["object_qpos"] for _, r in runnable]),
-                   np.array([r["part"] for _, r in runnable]), joints,
-                   np.stack([r["position"] for _, r in runnable]), np.stack([r["rotation"] for _, r in runnable]),
-                   np.array([r["width"] for _, r in runnable]), np.array([r["push"] for _, r in runnable]),
-                   np.array([r["goal_psi"] for _, r in runnable]), config.execute,
-                   adaptive=variant in ("full", "no-affordance"),
-                   back_push=np.array([bool(r.get("back_push", False)) for _, r in runnable]))
+    done = run_alone(_execution_steps(gscene, engine, runnable, variant, config), config.execute.refit)
+    record_outcomes(done, runnable, diagonal)
+    return done
+
+
+def record_outcomes(done, runnable, diagonal: float) -> None:
+    """Add the protocol's outcomes and the refit's errors of an Execution to its trials' records (in place)."""
     for b, (setup, record) in enumerate(runnable):
         result = outcome(float(done.final_values[b]), setup)
         first, last = done.joints[0], done.joints[-1]
@@ -305,7 +346,6 @@ def execute_prepared(gscene: GripperScene, engine, runnable, variant: str, confi
                       origin_err_per_refit=[round(origin_error(j.axis[b], j.origin[b], record["true_axis"],
                                                                record["true_origin"]) * 200.0 / diagonal, 3)
                                             for j in done.joints])
-    return done
 
 
 def _plain(value):

@@ -29,7 +29,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from gamma_jax.manip import planner
-from gamma_jax.manip.refit import RefitConfig, refit_batch
+from gamma_jax.manip.batching import RefitRequest, padded_size, run_alone
+from gamma_jax.manip.refit import RefitConfig
 from gamma_jax.manip.types import JointEstimate
 from gamma_jax.sim import primitives
 from gamma_jax.sim.gripper import GripperScene
@@ -183,14 +184,6 @@ def _sample_indices(steps: int, horizon: int) -> np.ndarray:
     return np.maximum(np.round(np.arange(1, horizon + 1) * steps / horizon).astype(int) - 1, 0)
 
 
-def padded_size(batch: int) -> int:
-    """The batch size `execute` runs: a power of two up to 8, then a multiple of 8, so that benchmarks whose
-    objects have different trial counts reuse a few compiled planner/refit shapes instead of one per count."""
-    if batch <= 8:
-        return 1 << max(batch - 1, 0).bit_length()
-    return -(-batch // 8) * 8
-
-
 def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
             positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
             goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
@@ -204,20 +197,30 @@ def execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints:
     Returns the Execution record. The batch is padded to `padded_size(B)` with copies of its last
     trial (trials are independent), and the padding dropped from the record.
     """
+    return run_alone(execute_steps(gscene, engine, object_qpos, part, joints, positions, rotations, widths, push,
+                                   goals, config, adaptive=adaptive, timing=timing, back_push=back_push), config.refit)
+
+
+def execute_steps(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints: JointEstimate,
+                  positions: np.ndarray, rotations: np.ndarray, widths: np.ndarray, push: np.ndarray,
+                  goals: np.ndarray, config: ExecuteConfig, *, adaptive: bool = True,
+                  timing: primitives.Timing = primitives.Timing(), back_push=None):
+    """`execute` as a generator: it yields each segment's refit as a `batching.RefitRequest`, is sent the
+    `RefitResult`, and returns the Execution; `batching.run_together` refits many objects' requests in one call."""
     batch = len(np.atleast_2d(positions))
     size = padded_size(batch)
     if size == batch:
-        return _execute(gscene, engine, object_qpos, part, joints, positions, rotations, widths, push, goals, config,
-                        adaptive=adaptive, timing=timing, back_push=back_push)
+        return (yield from _execute(gscene, engine, object_qpos, part, joints, positions, rotations, widths, push,
+                                    goals, config, adaptive=adaptive, timing=timing, back_push=back_push))
 
     def pad(x):
         x = np.asarray(x)
         return np.concatenate([x, np.repeat(x[-1:], size - batch, axis=0)], axis=0)
 
     part = np.broadcast_to(np.asarray(part, np.int64), (batch,))
-    done = _execute(gscene, engine, pad(object_qpos), pad(part), jax.tree.map(pad, joints), pad(positions),
-                    pad(rotations), pad(widths), pad(push), pad(goals), config, adaptive=adaptive, timing=timing,
-                    back_push=None if back_push is None else pad(back_push))
+    done = yield from _execute(gscene, engine, pad(object_qpos), pad(part), jax.tree.map(pad, joints),
+                               pad(positions), pad(rotations), pad(widths), pad(push), pad(goals), config,
+                               adaptive=adaptive, timing=timing, back_push=None if back_push is None else pad(back_push))
     cut = lambda x: np.asarray(x)[:batch]  # noqa: E731
     return dataclasses.replace(done, final_values=cut(done.final_values), part_values=cut(done.part_values),
                                actual_points=cut(done.actual_points), start_points=cut(done.start_points),
@@ -309,8 +312,8 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
             pad = total - buffer.shape[1]
             valid = np.concatenate([np.ones(buffer.shape[:2], bool), np.zeros((batch, pad), bool)], axis=1)
             buffer = np.concatenate([buffer, np.repeat(buffer[:, -1:], pad, axis=1)], axis=1)
-            result = refit_batch(psi, jnp.asarray(trial_start, jnp.float32), jnp.asarray(buffer, jnp.float32),
-                                 jnp.asarray(valid), config=config.refit, priors=joints)  # prior: the first psi
+            result = yield RefitRequest(psi, jnp.asarray(trial_start, jnp.float32), jnp.asarray(buffer, jnp.float32),
+                                        jnp.asarray(valid), joints)  # prior: the first psi
             refit_now = ~push | (segment + 1 >= config.push_refit_after)
             psi = jax.tree.map(lambda new, old: jnp.where(
                 jnp.reshape(refit_now, (-1,) + (1,) * (jnp.ndim(new) - 1)), new, old), result.joint, psi)
