@@ -36,6 +36,20 @@ def render_config(points=2048):
     return dataclasses.replace(configs.get("render", "cpu"), num_points=points)
 
 
+def draw_trials(gscene, tasks: str, seed: int, first_key: int, stream_seed: int) -> list:
+    """One drawn trial a task on the scene: (task, setup, key, choice stream) tuples, as `run_object` draws them."""
+    scene, model = gscene.scene, gscene.model
+    adr = model.jnt_qposadr[scene.part_joints]
+    rng = np.random.default_rng(seed)
+    drawn = []
+    for t, task in enumerate(parse_tasks(tasks)):
+        setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
+                             2 * scene.radius)
+        assert setup is not None, task.name
+        drawn.append((task, setup, jax.random.key(first_key + t), choice_stream(stream_seed, t, 0)))
+    return drawn
+
+
 def test_render_samples_gives_each_key_the_cloud_render_scene_gives_it(cabinet_scene):
     scene = cabinet_scene.scene
     states = np.stack([scene.model.qpos0, (scene.state_low + scene.state_high) / 2])
@@ -63,15 +77,7 @@ def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene):
 
     predictor = load_predictor(None)
     render = render_config(predictor.net_config.num_points)
-    scene, model = cabinet_scene.scene, cabinet_scene.model
-    adr = model.jnt_qposadr[scene.part_joints]
-    rng = np.random.default_rng(5)
-    drawn = []
-    for t, task in enumerate(parse_tasks("push-door,push-drawer,pull-drawer")):
-        setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
-                             2 * scene.radius)
-        assert setup is not None, task.name
-        drawn.append((task, setup, jax.random.key(10 + t), choice_stream(0, t, 0)))
+    drawn = draw_trials(cabinet_scene, "push-door,push-drawer,pull-drawer", seed=5, first_key=10, stream_seed=0)
     batch = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP)
     assert len(batch) == len(drawn)
     for t, (task, setup, key, _) in enumerate(drawn):
@@ -95,14 +101,7 @@ def test_device_clustering_of_the_batch_chooses_what_the_host_chooses(cabinet_sc
 
     predictor = load_predictor(None)
     render = render_config(predictor.net_config.num_points)
-    scene, model = cabinet_scene.scene, cabinet_scene.model
-    adr = model.jnt_qposadr[scene.part_joints]
-    rng = np.random.default_rng(7)
-    drawn = []
-    for t, task in enumerate(parse_tasks("push-door,pull-door,pull-drawer")):
-        setup = sample_trial(rng, task, scene.part_type, adr, scene.state_low, scene.state_high, model.qpos0,
-                             2 * scene.radius)
-        drawn.append((task, setup, jax.random.key(20 + t), choice_stream(1, t, 0)))
+    drawn = draw_trials(cabinet_scene, "push-door,pull-door,pull-drawer", seed=7, first_key=20, stream_seed=1)
     device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP, gpu_config())
     host = prepare_trials([(t, s, k, choice_stream(1, i, 0)) for i, (t, s, k, _) in enumerate(drawn)], cabinet_scene,
                           predictor, None, render, "no-affordance", CHEAP,
