@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from tests.helpers.synthetic import noisy_outputs, synthetic_scene
 EPS, MIN_SAMPLES, FRACTION, SEPARATION, EPS_FRACTION = 0.075, 10, 0.2, 0.1, 0.5
 
 
-def chained_blobs(seed: int, count: int, gap: float, n: int = 700, sd: float = 0.012) -> np.ndarray:
+def chained_blobs(seed: int, count: int, gap: float, n: int = 720, sd: float = 0.012) -> np.ndarray:
     """`count` Gaussian blobs `gap` apart on a line (DBSCAN at EPS chains them) and one far blob."""
     rng = np.random.default_rng(seed)
     centres = [[i * gap, 0.0, 0.0] for i in range(count)] + [[0.7, 0.5, 0.0]]
@@ -31,17 +32,21 @@ def chained_blobs(seed: int, count: int, gap: float, n: int = 700, sd: float = 0
     return points.astype(np.float32)
 
 
+@functools.partial(jax.jit, static_argnames=("num_groups", "max_points"))
+def _device_ids(points, group, subsets, scaled, *, num_groups: int, max_points: int):
+    split = functools.partial(split_order_keys, fraction=FRACTION, separation=SEPARATION, eps=EPS_FRACTION * EPS)
+    keys = group_dbscan(points, group, num_groups=num_groups, eps=EPS, min_samples=MIN_SAMPLES, max_points=max_points,
+                        subsets=subsets, scaled=scaled, split=split, split_span=max_children(FRACTION))
+    return _cluster_ids(keys, group, num_groups, 64, max_children(FRACTION))[0]
+
+
 def device_labels(points: np.ndarray, max_points: int, groups: np.ndarray | None = None) -> np.ndarray:
     n = len(points)
     group = np.zeros(n, np.int32) if groups is None else groups
-    num_groups = int(group.max()) + 1
     subsets = subset_table(n, max_points) if max_points else np.zeros((1, 1), np.int32)
     scaled = scaled_min_samples_table(n, MIN_SAMPLES, max_points) if max_points else np.zeros(1, np.int32)
-    split = functools.partial(split_order_keys, fraction=FRACTION, separation=SEPARATION, eps=EPS_FRACTION * EPS)
-    keys = group_dbscan(jnp.asarray(points), jnp.asarray(group), num_groups=num_groups, eps=EPS,
-                        min_samples=MIN_SAMPLES, max_points=max_points, subsets=jnp.asarray(subsets),
-                        scaled=jnp.asarray(scaled), split=split, split_span=max_children(FRACTION))
-    return np.asarray(_cluster_ids(keys, jnp.asarray(group), num_groups, 64, max_children(FRACTION))[0])
+    return np.asarray(_device_ids(jnp.asarray(points), jnp.asarray(group), jnp.asarray(subsets), jnp.asarray(scaled),
+                                  num_groups=int(group.max()) + 1, max_points=max_points))
 
 
 def host_labels(points: np.ndarray, max_points: int, split: bool = True) -> np.ndarray:
