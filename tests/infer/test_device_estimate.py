@@ -21,7 +21,7 @@ N = 1024
 
 
 def jax_config(config: InferConfig) -> InferConfig:
-    return dataclasses.replace(config, clusterer="jax")  # the configs below have no HDBSCAN split: the device has none
+    return dataclasses.replace(config, clusterer="jax")  # no HDBSCAN split below: the device splits with DBSCAN only
 
 
 def messy_outputs(sample: dict, seed: int = 2, features: int = 0) -> NetOutput:
@@ -68,7 +68,9 @@ def scene():
 CONFIGS = {"default": InferConfig(split_fraction=0.0), "robust": dataclasses.replace(robust_config(), split_fraction=0.0),
            "authors": authors_config(), "joint-clustering": InferConfig(per_class=False, split_fraction=0.0),
            "subset": InferConfig(max_cluster_points=150, split_fraction=0.0),
-           "moving-threshold": InferConfig(split_fraction=0.0, moving_threshold=0.3)}
+           "moving-threshold": InferConfig(split_fraction=0.0, moving_threshold=0.3),
+           "dbscan-split": InferConfig(split_method="dbscan", split_separation=0.1),
+           "subset-dbscan-split": InferConfig(max_cluster_points=150, split_method="dbscan", split_separation=0.1)}
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
