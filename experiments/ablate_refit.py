@@ -107,7 +107,10 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-guard0.5": ({}, _push(1.25, 0.02, 0.5)),
             "refit-guard0.5-no-standoff": ({}, _push(1.25, 0.0, 0.5)),
             "refit-guard0.5-no-standoff-depth1cm": ({}, _push(1.25, 0.0, 0.5, depth=0.01)),
-            "refit-guard0.5-approach0.5-no-standoff": ({}, _push(0.5, 0.0, 0.5))}
+            "refit-guard0.5-approach0.5-no-standoff": ({}, _push(0.5, 0.0, 0.5)),
+            # the refit's cost (session 17): fewer Hungarian solves a fit, its sequential depth on an accelerator
+            "refit-assign20": (dict(assign_every=20), {}), "refit-steps200": (dict(steps=200), {}),
+            "refit-steps200-assign20": (dict(steps=200, assign_every=20), {})}
 
 
 def variant_config(name, config):
@@ -277,6 +280,8 @@ def main() -> None:
     tasks = parse_tasks(args.tasks)
     specs = split_objects(configs.get("data", "gpu"), args.split)
     results = {v: [] for v in args.variants}
+    execute_s = {}  # a variant's execution seconds over the objects (its first object pays its compiles)
+    args.execute_s = execute_s
     started = time.perf_counter()
     args.commit = git_commit()  # the code that runs: read once, before a concurrent commit can move HEAD
     with tempfile.TemporaryDirectory() as work:
@@ -298,7 +303,9 @@ def main() -> None:
                     save_prepared(cached, prepared)
             with make_rollout(gscene, "native") as engine:
                 for variant in args.variants:
+                    variant_start = time.perf_counter()
                     rows = run_variant(variant, gscene, engine, prepared, config, diagonal)
+                    execute_s[variant] = execute_s.get(variant, 0.0) + time.perf_counter() - variant_start
                     results[variant] += [{**r, "object": spec.name} for r in rows]
                     print(variant, spec.name, f"{np.mean([r['success'] for r in rows]):.2f}", flush=True)
             record = write_records(Path(args.out), args, config, results, tasks, started)
@@ -311,12 +318,13 @@ def write_records(out, args, config, results, tasks, started) -> dict:
     from gamma_jax.provenance import device_description
 
     out.mkdir(parents=True, exist_ok=True)
-    options = {k: v for k, v in vars(args).items() if k != "commit" and v is not None}  # a runnable command
+    options = {k: v for k, v in vars(args).items() if k not in ("commit", "execute_s") and v is not None}
     record = {"command": "python experiments/ablate_refit.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in options.items()),
         "commit": args.commit, "device": device_description(), "date": datetime.date.today().isoformat(),
         "seconds": time.perf_counter() - started, "config": configs.to_dict(config),
         "variants": {v: {"refit": VARIANTS[v][0], "execute": VARIANTS[v][1]} for v in args.variants},
+        "execute_s": dict(args.execute_s),
         "results": results}
     (out / "ablate_refit.json").write_text(json.dumps(record, indent=1) + "\n")
     (out / "ablate_refit.md").write_text("\n".join(table(record, tasks)) + "\n")
@@ -346,6 +354,9 @@ def table(record, tasks) -> list[str]:
             lines.append(f"| {variant} | {task} | {100 * np.mean([r['success'] for r in mine]):.0f} | "
                          f"{axis[:, 0].mean():.2f} -> {axis[:, 1].mean():.2f} | {np.median(axis[:, 1]):.2f} | "
                          f"{np.max(axis[:, 2] - axis[:, 0]):.1f} | {origin} | {changed} | {len(mine)} |")
+    if record.get("execute_s"):
+        lines += ["", "Execution seconds a variant, all objects (each variant's first object compiles): "
+                  + ", ".join(f"{v} {t:.1f}" for v, t in record["execute_s"].items()) + "."]
     return lines
 
 if __name__ == "__main__":
