@@ -53,7 +53,7 @@ class ManipBenchConfig:
 
     @classmethod
     def gpu(cls) -> "ManipBenchConfig":
-        return cls()
+        return cls(execute=ExecuteConfig.gpu())  # the cheaper refit (ExecuteConfig.gpu)
 
 
 def _to_world(rotation_wc, position_w, point=None, vector=None):

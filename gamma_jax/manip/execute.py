@@ -94,7 +94,10 @@ class ExecuteConfig:
 
     @classmethod
     def gpu(cls) -> "ExecuteConfig":
-        return cls()
+        """A refit of a quarter of the Hungarian solves (200 Adam steps, a solve every 20: 10 a fit, not 40): on an
+        accelerator the refit costs its sequential depth. On 85 validation trials it changed no trial's outcome
+        (experiments/results/ablate_refit_cost/, `refit-steps200-assign20`)."""
+        return cls(refit=RefitConfig(num_plan_points=96, steps=200, assign_every=20))
 
 
 @dataclasses.dataclass(frozen=True)

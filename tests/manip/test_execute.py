@@ -22,7 +22,8 @@ START, DELTA = 0.1, math.radians(45)
 
 
 @pytest.mark.slow
-def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
+@pytest.mark.parametrize("preset", ["cpu", "gpu"])  # gpu: the refit with a quarter of the Hungarian solves
+def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path, preset):
     gscene = build_gripper_scene(convert(door_object(), tmp_path / "door").xml_path, GripperConfig.cpu())
     centre, rotation, width, axis, anchor = handle_grasp(gscene)
     turn = np.asarray(rodrigues(axis, START))  # the handle where the door stands at START
@@ -39,7 +40,7 @@ def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path):
             rep = lambda x: np.repeat(np.asarray(x)[None], copies, axis=0)  # noqa: E731
             runs[adaptive] = execute(gscene, engine, rep(qpos), 0, stack([wrong_one] * copies), rep(grasp),
                                      rep(grasp_rotation), np.full(copies, width), np.zeros(copies, bool),
-                                     np.full(copies, DELTA), ExecuteConfig(), adaptive=adaptive)
+                                     np.full(copies, DELTA), getattr(ExecuteConfig, preset)(), adaptive=adaptive)
     adaptive, open_loop = runs[True], runs[False]
     assert adaptive.final_values.shape == (3,) and adaptive.part_values.shape[0] == 3
     assert adaptive.joints[-1].axis.shape == (3, 3) and adaptive.planned_points[0].shape[0] == 3
