@@ -30,7 +30,7 @@ from gamma_jax.cli.grasp import load_scorer_for
 from gamma_jax.data.splits import split_objects
 from gamma_jax.eval import manipulation
 from gamma_jax.infer.predict import load_predictor
-from gamma_jax.manip import execute as execute_module
+from gamma_jax.manip import batching as refit_module  # where the execution's refit_batch is called
 from gamma_jax.manip.tasks import parse_tasks, sample_trial
 from gamma_jax.objects.mjcf import convert
 from gamma_jax.objects.procedural import generate
@@ -54,7 +54,7 @@ class StageClock:
 
 def timed_refits(seconds: dict):
     """`refit_batch` wrapped so that its calls' wall time (results ready) adds to seconds["refit"]."""
-    original = execute_module.refit_batch
+    original = refit_module.refit_batch
 
     def refit_batch(*args, **kwargs):
         start = time.perf_counter()
@@ -74,6 +74,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2, help="passes; the first compiles")
     parser.add_argument("--refit-chunks", type=int, nargs="+", default=[0], help="RefitConfig.batch_chunk values")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--manip", default="cpu", help="the benchmark preset (gpu: the refit with a quarter of the "
+                        "Hungarian solves, ExecuteConfig.gpu)")
     args = parser.parse_args()
     if args.trials < 1 or args.repeats < 1 or min(args.refit_chunks) < 0:
         parser.error("--trials and --repeats must be >= 1 and --refit-chunks >= 0")
@@ -81,7 +83,7 @@ def main() -> None:
     predictor = load_predictor(None)
     scorer = load_scorer_for(predictor, None)
     render = dataclasses.replace(configs.get("render", "cpu"), num_points=predictor.net_config.num_points)
-    base = configs.get("manip", "cpu")
+    base = configs.get("manip", args.manip)
     spec = split_objects(configs.get("data", "gpu"), args.split)[0]
     with tempfile.TemporaryDirectory() as work:
         converted = convert(generate(spec.category, spec.seed, spec.variety), Path(work) / spec.name)
@@ -113,14 +115,14 @@ def main() -> None:
                 base.execute, refit=dataclasses.replace(base.execute.refit, batch_chunk=chunk)))
             seconds = collections.defaultdict(float)
             original, wrapped = timed_refits(seconds)
-            execute_module.refit_batch = wrapped
+            refit_module.refit_batch = wrapped
             try:
                 records = [(setup, dict(record)) for setup, record in runnable]
                 start = time.perf_counter()
                 done = manipulation.execute_prepared(gscene, engine, records, "full", config, 2 * scene.radius)
                 total = time.perf_counter() - start
             finally:
-                execute_module.refit_batch = original
+                refit_module.refit_batch = original
             row["execute"][str(chunk)] = {"seconds": total, "refit_s": seconds["refit"],
                                           "refit_calls": int(seconds["refit_calls"]),
                                           "physics_steps_a_trial": done.physics_steps}
@@ -131,7 +133,8 @@ def main() -> None:
     agreement = {str(c): {"max_final_value_difference": float(np.abs(outcomes[c][0] - outcomes[first][0]).max()),
                           "same_success": outcomes[c][1] == outcomes[first][1]} for c in args.refit_chunks[1:]}
     report = {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
-              "object": spec.name, "seed": args.seed, "passes": passes, "chunk_agreement": agreement,
+              "object": spec.name, "seed": args.seed, "manip": args.manip, "passes": passes,
+              "chunk_agreement": agreement,
               "command": "python " + " ".join(["experiments/profile_manipulation.py", *sys.argv[1:]])}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -140,7 +143,8 @@ def main() -> None:
     n, m = steady["trials"], max(steady["executed"], 1)
     lines = [f"# Where a manipulation trial's time goes ({report['device']}, {report['date']})", "",
              f"Command: `{report['command']}`  ", f"Commit `{report['commit']}`; object {spec.name}, {n} trials "
-             f"({steady['executed']} executed), full variant, pass {steady['pass'] + 1} of {args.repeats} "
+             f"({steady['executed']} executed), full variant, manip preset `{args.manip}`, "
+             f"pass {steady['pass'] + 1} of {args.repeats} "
              "(the first compiles).", "", "| stage | seconds | a trial |", "|---|---|---|"]
     lines += [f"| prepare: {name} | {value:.2f} | {value / n:.3f} |" for name, value in steady["prepare_s"].items()]
     for chunk, timing in steady["execute"].items():
