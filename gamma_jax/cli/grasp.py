@@ -126,6 +126,8 @@ def eval_manipulation(args: argparse.Namespace) -> int:
     from gamma_jax.infer.predict import load_predictor
     from gamma_jax.manip.tasks import parse_tasks
 
+    if args.object_batch < 1:
+        raise ValueError(f"--object-batch {args.object_batch}: must be at least 1 (objects executed together)")
     predictor = load_predictor(args.checkpoint)
     render = dataclasses.replace(preset(args, "render", args.render), num_points=predictor.net_config.num_points)
     config = dataclasses.replace(preset(args, "manip", args.config), trials=args.trials)

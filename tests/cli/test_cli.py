@@ -69,6 +69,10 @@ def test_set_reaches_the_config_of_data_generate(tmp_path):
     (["predict", "missing.npy", "--set", "infer.eps=-1", "--out", "x.json"], "infer.eps='-1': invalid InferConfig"),
     (["eval", "table1", "--set", "data.render.backend=cuda", "--out", "x"],
      "data.render.backend: 'cuda' is not one of ('mjx', 'native', 'polytope')"),
+    (["eval", "manipulation", "--split", "unseen-instances", "--object-batch", "0", "--out", "x.json"],
+     "--object-batch 0: must be at least 1"),
+    (["eval", "manipulation", "--split", "unseen-instances", "--set", "infer.split_method=optics", "--out", "x.json"],
+     "split_method 'optics'"),
 ])
 def test_bad_overrides_are_one_clear_error(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # nothing may be written or trained before the error
