@@ -15,6 +15,7 @@ the label balance so that rare successes are not drowned.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from pathlib import Path
 from typing import Callable, Sequence
@@ -132,12 +133,16 @@ def train_scorer(config: ScorerConfig, inputs: ScorerInputs, labels: np.ndarray,
     model = AffordanceScorer(config)
 
     @jax.jit
-    def step(params, opt_state, batch: ScorerInputs, batch_labels):
+    def step(params, opt_state, all_inputs: ScorerInputs, all_labels, index):
+        batch, batch_labels = _take(all_inputs, index), all_labels[index]  # gathered inside: one dispatch a step
+
         def loss_fn(p):
             return weighted_bce(model.apply({"params": p}, batch), batch_labels, positive_weight)
         loss, grads = jax.value_and_grad(loss_fn)(params)
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss
+
+    score_jit = jax.jit(functools.partial(score, config))  # validation each epoch: eagerly it costs ~1 s a call
 
     device_inputs = jax.tree.map(jnp.asarray, inputs)
     device_labels = jnp.asarray(labels)
@@ -149,11 +154,11 @@ def train_scorer(config: ScorerConfig, inputs: ScorerInputs, labels: np.ndarray,
         losses = []
         for s in range(steps_per_epoch):
             index = order[s * batch:(s + 1) * batch]
-            params, opt_state, loss = step(params, opt_state, _take(device_inputs, index), device_labels[index])
+            params, opt_state, loss = step(params, opt_state, device_inputs, device_labels, index)
             losses.append(loss)
         metrics = {"epoch": epoch + 1, "loss": float(jnp.mean(jnp.stack(losses)))}
         if val_inputs is not None and val_labels is not None:
-            metrics.update(evaluate_scores(np.asarray(score(config, params, val_inputs)), val_labels, prefix="val_"))
+            metrics.update(evaluate_scores(np.asarray(score_jit(params, val_inputs)), val_labels, prefix="val_"))
         history.append(metrics)
         if progress_fn is not None:
             progress_fn(epoch + 1, metrics)

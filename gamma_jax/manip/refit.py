@@ -218,13 +218,14 @@ def _retract(params: dict) -> dict:
 
 
 def _fit(joint: JointEstimate, start: jax.Array, actual: jax.Array, valid: jax.Array, config: RefitConfig,
-         prior: JointEstimate):
+         prior: JointEstimate, prior_scale: jax.Array | float = 1.0):
     """Adam over (axis, origin, start) from `joint` on the paper's loss (+ the MAP prior's term toward `prior`
-    when `config.has_prior`): (fitted joint, fitted start, final paper loss, loss per step)."""
+    when `config.has_prior`, times `prior_scale`: 0 fits the data alone): (fitted joint, fitted start, final paper
+    loss, loss per step)."""
     schedule = optax.cosine_decay_schedule(config.learning_rate, config.steps, alpha=config.final_lr_fraction)
     optimizer = optax.adam(schedule, b2=config.adam_b2)
     params = _retract({"axis": joint.axis, "origin": joint.origin, "start": start})
-    strength = prior_strength(valid, config)
+    strength = prior_strength(valid, config) * prior_scale
 
     def joint_of(p):
         return JointEstimate(joint_type=joint.joint_type, axis=p["axis"], origin=p["origin"])
@@ -294,13 +295,6 @@ def _other_type_start(prior: JointEstimate, start: jax.Array, actual: jax.Array,
     return JointEstimate(joint_type=other_type.astype(jnp.int32), axis=axis, origin=origin), usable
 
 
-def _fit_settings(config: RefitConfig) -> dict:
-    """The optimiser's settings of `config` (what `_fit` reads besides the prior)."""
-    names = ("steps", "learning_rate", "final_lr_fraction", "num_plan_points", "assign_every", "span_margin",
-             "adam_b2", "refine_within_cell")
-    return {name: getattr(config, name) for name in names}
-
-
 def _select(flag, a, b):
     return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
 
@@ -342,19 +336,28 @@ def refit(joint: JointEstimate, start_point: jax.Array, actual_points: jax.Array
         return loss + strength * prior_penalty(fit, fit_start, anchor, config) if config.has_prior else loss
 
     initial_loss = refit_loss(init, start_point, actual_points, valid, config)
-    fitted, fitted_start, loss, history = _fit(init, start_point, actual_points, valid, config, anchor)
-    if config.has_prior and config.prior_free_start:  # the bounded prior's objective is not convex: fit the data
-        free_init, usable = _other_type_start(init, start_point, actual_points, valid, config, same_type=True)
-        free = _fit(free_init, start_point, actual_points, valid, RefitConfig.paper(**_fit_settings(config)), anchor)
-        better = usable & (objective(*free[:3]) < objective(fitted, fitted_start, loss))  # alone too from the data's
-        # own circle or line, keep the lower objective
+    # The fits from the given psi, from the data's own circle or line of the given type (the bounded prior's
+    # objective is not convex; fitted to the data alone) and of the other type run as one vmapped fit: one copy of
+    # the solver in the program (a third of the compile) and a third of the sequential depth on an accelerator.
+    starts = {"given": (init, jnp.asarray(True), 1.0)}
+    if config.has_prior and config.prior_free_start:
+        starts["free"] = (*_other_type_start(init, start_point, actual_points, valid, config, same_type=True), 0.0)
+    if config.redecide_type:
+        starts["other"] = (*_other_type_start(init, start_point, actual_points, valid, config), 1.0)
+    inits = jax.tree.map(lambda *leaves: jnp.stack(leaves), *[s[0] for s in starts.values()])
+    scales = jnp.asarray([s[2] for s in starts.values()], jnp.float32)
+    fits = jax.vmap(lambda j, scale: _fit(j, start_point, actual_points, valid, config, anchor, scale))(inits, scales)
+    fit_of = {name: jax.tree.map(lambda leaf, i=i: leaf[i], fits) for i, name in enumerate(starts)}
+    fitted, fitted_start, loss, history = fit_of["given"]
+    if "free" in fit_of:  # keep the lower objective
+        free, usable = fit_of["free"], starts["free"][1]
+        better = usable & (objective(*free[:3]) < objective(fitted, fitted_start, loss))
         fitted, fitted_start, loss = jax.tree.map(lambda a, b: jnp.where(better, a, b), free[:3],
                                                   (fitted, fitted_start, loss))
     loss_other = jnp.asarray(jnp.inf, loss.dtype)
     switched = jnp.asarray(False)
     if config.redecide_type:
-        other_init, usable = _other_type_start(init, start_point, actual_points, valid, config)
-        other, other_start, other_loss, _ = _fit(other_init, start_point, actual_points, valid, config, anchor)
+        (other, other_start, other_loss, _), usable = fit_of["other"], starts["other"][1]
         loss_other = jnp.where(usable, other_loss, jnp.inf)
         ratio = jnp.where(other.joint_type == JointType.PRISMATIC, config.switch_to_prismatic,
                           config.switch_to_revolute)
@@ -401,15 +404,23 @@ def refit_batch(joints: JointEstimate, start_points: jax.Array, actual_points: j
     MAP prior's psi per trial (default: `joints`).
 
     `config.batch_chunk = k > 0` runs k trials at a time instead (`lax.map`): the Hungarian solver's while loop runs
-    as long as its slowest trial, and a CPU gains nothing from wide vectors, so small chunks are faster there.
+    as long as its slowest trial, and a CPU gains nothing from wide vectors, so small chunks are faster there. A
+    batch that is not a multiple of k is padded with its last trial (the results sliced off): `lax.map` would
+    compile a second program for the remainder, doubling the compile (18 s against 9 s for 12 trials in chunks
+    of 8 on the 2-core CPU).
     """
     if valid is None:
         valid = jnp.ones(actual_points.shape[:-1], bool)
     if priors is None:
         priors = joints
     one = functools.partial(refit, config=config)
-    trials = (joints, start_points, actual_points, valid)
+    trials = (joints, start_points, actual_points, valid, priors)
     if config.batch_chunk:
-        return jax.lax.map(lambda trial: one(*trial[:4], prior=trial[4]), trials + (priors,),
-                           batch_size=config.batch_chunk)
-    return jax.vmap(lambda j, s, a, v, p: one(j, s, a, v, prior=p))(*trials, priors)
+        count = actual_points.shape[0]
+        chunk = min(config.batch_chunk, count)
+        pad = -count % chunk
+        if pad:
+            trials = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]), trials)
+        out = jax.lax.map(lambda trial: one(*trial[:4], prior=trial[4]), trials, batch_size=chunk)
+        return jax.tree.map(lambda x: x[:count], out) if pad else out
+    return jax.vmap(lambda j, s, a, v, p: one(j, s, a, v, prior=p))(*trials)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import numpy as np
 import pytest
 
@@ -60,13 +61,17 @@ def test_run_together_sends_each_execution_its_own_rows_of_one_refit_a_round(mon
     assert [t[0] for t in together] == ["a", "open loop", "b"] and together[1][1] == []
     for (_, received), requests in ((together[0], a), (together[2], b)):
         for got, request in zip(received, requests):
-            alone = refit_request(request, CHEAP)
+            # the request refitted alone, padded to the round's 8 rows with its own last trial: rows of a vmapped
+            # refit are independent, and one batch shape keeps this test to one compile
+            count = request.start_points.shape[0]
+            alone = jax.tree.map(lambda x: x[:count], refit_request(batching._concatenate([request], 8), CHEAP))
             assert got.joint.axis.shape == alone.joint.axis.shape  # its own rows, not the padding or a neighbour's
             np.testing.assert_allclose(np.asarray(got.joint.axis), np.asarray(alone.joint.axis), atol=1e-3)
             np.testing.assert_allclose(np.asarray(got.joint.origin), np.asarray(alone.joint.origin), atol=2e-3)
+    assert not np.allclose(np.asarray(together[0][1][0].joint.axis[0]), np.asarray(a[0].joints.axis[0]), atol=1e-3)
     calls.clear()
-    tag, received = run_alone(fake_execution(a, "a"), CHEAP)
-    assert tag == "a" and len(received) == 2 and calls == [3, 3]
+    tag, received = run_alone(fake_execution([door_request(8, 6), door_request(8, 7)], "alone"), CHEAP)
+    assert tag == "alone" and len(received) == 2 and calls == [8, 8]  # one call a request, of its own size
 
 
 def test_a_padded_round_pads_with_the_last_trial():
@@ -84,7 +89,7 @@ def test_two_door_executions_stepped_together_end_where_each_ends_alone(tmp_path
     qpos = gscene.model.qpos0.copy()
     estimates = [JointEstimate.create("revolute", np.asarray(rodrigues(np.array([1.0, 0, 0]), math.radians(d))) @ axis,
                                       anchor + np.array([0.0, shift, 0.0])) for d, shift in ((15, 0.1), (8, -0.05))]
-    config = ExecuteConfig()
+    config = ExecuteConfig.gpu()  # the cheaper refit: this test is about the stepping, not the fit
     goal = math.radians(45)
 
     def arguments(estimate, copies):
@@ -93,8 +98,9 @@ def test_two_door_executions_stepped_together_end_where_each_ends_alone(tmp_path
                 np.full(copies, width), np.zeros(copies, bool), np.full(copies, goal), config)
 
     with make_rollout(gscene, "native", nthread=2) as engine:
-        alone = [execute(*arguments(e, copies)) for e, copies in zip(estimates, (2, 3))]
-        together = run_together([execute_steps(*arguments(e, copies)) for e, copies in zip(estimates, (2, 3))],
+        # 4 + 4 copies: alone each pads to 4 trials, together to 8 (two compiled refits, not three)
+        alone = [execute(*arguments(e, copies)) for e, copies in zip(estimates, (4, 4))]
+        together = run_together([execute_steps(*arguments(e, copies)) for e, copies in zip(estimates, (4, 4))],
                                 config.refit)
     for one, joint in zip(alone, together):
         assert joint.final_values.shape == one.final_values.shape

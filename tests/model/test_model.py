@@ -238,13 +238,15 @@ def cpu_network():
 
     @jax.jit
     def run(variables, points, key):
-        def loss(params, seg_only):
+        def losses(params):  # (full loss, seg-only loss) from one forward pass
             out, stats = forward(config, {"params": params, "batch_stats": variables["batch_stats"]}, points,
                                  train=True, dropout_key=key)
-            return articulation_loss(out, targets, seg_only=seg_only)[0], (out, stats)
-        (value, (out, stats)), grads = jax.value_and_grad(loss, has_aux=True)(variables["params"], False)
-        seg_grads = jax.grad(lambda p: loss(p, True)[0])(variables["params"])
-        return value, out, stats, grads, seg_grads
+            both = [articulation_loss(out, targets, seg_only=seg_only)[0] for seg_only in (False, True)]
+            return jnp.stack(both), (jnp.stack(both), out, stats)
+        # both gradients as one vmapped backward pass (jacrev): one program to compile, not two
+        jacobian, (values, out, stats) = jax.jacrev(losses, has_aux=True)(variables["params"])
+        grads, seg_grads = (jax.tree.map(lambda g, i=i: g[i], jacobian) for i in (0, 1))
+        return values[0], out, stats, grads, seg_grads
 
     return config, variables, points, run(variables, points, jax.random.key(1))
 
