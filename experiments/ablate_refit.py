@@ -9,7 +9,8 @@ under each variant below with the same engine; per trial: success (the protocol)
 first segment and after every refit, the origin error likewise (the axis lines' distance in cm and % of the
 half-diagonal, as `eval manipulation`, and the distance at the grasp point's height, `offset_at`), and psi itself.
 Variants (the refit settings named explicitly, so a name means the same settings whatever the shipped defaults are;
-`refit` alone is the shipped ExecuteConfig):
+`refit` alone is the shipped ExecuteConfig, since session 18 200 Adam steps with a Hungarian solve every 20;
+`refit-full` is the 400 / 10 of the records made before):
 - `open-loop`: no refit (the `no-adaptation` variant);
 - `refit`: the shipped ExecuteConfig;
 - `refit-paper`: the paper's loss only (no MAP prior, no held-out acceptance: the refit before issue 13's fix);
@@ -109,8 +110,12 @@ VARIANTS = {"open-loop": ({}, {}), "refit": ({}, {}), "refit-paper": (PAPER, {})
             "refit-guard0.5-no-standoff-depth1cm": ({}, _push(1.25, 0.0, 0.5, depth=0.01)),
             "refit-guard0.5-approach0.5-no-standoff": ({}, _push(0.5, 0.0, 0.5)),
             # the refit's cost (session 17): fewer Hungarian solves a fit, its sequential depth on an accelerator
-            "refit-assign20": (dict(assign_every=20), {}), "refit-steps200": (dict(steps=200), {}),
-            "refit-steps200-assign20": (dict(steps=200, assign_every=20), {})}
+            # The session-17 record ran these when the shipped refit was 400 steps / a solve every 10; since session
+            # 18 the shipped refit is `refit-steps200-assign20` and `refit-full` names the old one.
+            "refit-assign20": (dict(steps=400, assign_every=20), {}),
+            "refit-steps200": (dict(steps=200, assign_every=10), {}),
+            "refit-steps200-assign20": (dict(steps=200, assign_every=20), {}),
+            "refit-full": (dict(steps=400, assign_every=10), {})}
 
 
 def variant_config(name, config):

@@ -74,8 +74,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2, help="passes; the first compiles")
     parser.add_argument("--refit-chunks", type=int, nargs="+", default=[0], help="RefitConfig.batch_chunk values")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--manip", default="cpu", help="the benchmark preset (gpu: the refit with a quarter of the "
-                        "Hungarian solves, ExecuteConfig.gpu)")
+    parser.add_argument("--manip", default="cpu", help="the benchmark preset (cpu and gpu share the refit since "
+                        "session 18; the session-17 records compared 400 / 10 against 200 / 20)")
     args = parser.parse_args()
     if args.trials < 1 or args.repeats < 1 or min(args.refit_chunks) < 0:
         parser.error("--trials and --repeats must be >= 1 and --refit-chunks >= 0")

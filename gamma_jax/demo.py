@@ -34,7 +34,6 @@ import numpy as np
 from gamma_jax.eval.manipulation import ManipBenchConfig
 from gamma_jax.grasp.proposals import ProposalConfig
 from gamma_jax.manip.execute import ExecuteConfig
-from gamma_jax.manip.refit import RefitConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,7 +45,7 @@ class DemoConfig:
     engine: str = "native"  # the rollout engine: native MuJoCo (the CPU path) or "mjx"
     manip: ManipBenchConfig = ManipBenchConfig(
         trials=1, proposal=ProposalConfig(num_grasps=128, grasp_candidates=1024, num_pushes=64, push_candidates=256),
-        execute=ExecuteConfig(segments=5, horizon=8, refit=RefitConfig(num_plan_points=96)))
+        execute=ExecuteConfig())
 
     def __post_init__(self):
         from gamma_jax.manip.tasks import TASKS

@@ -53,7 +53,7 @@ class ManipBenchConfig:
 
     @classmethod
     def gpu(cls) -> "ManipBenchConfig":
-        return cls(execute=ExecuteConfig.gpu())  # the cheaper refit (ExecuteConfig.gpu)
+        return cls(execute=ExecuteConfig.gpu())  # the same refit as cpu since session 18 (ExecuteConfig)
 
 
 def _to_world(rotation_wc, position_w, point=None, vector=None):

@@ -49,7 +49,11 @@ class ExecuteConfig:
     # stops following the arc, and measured push-door success fell (experiments/results/ablate_push/, 68 -> 76 %).
     push_depth: float = 0.0
     done_tolerance: float = 0.02  # of |goal|: progress under psi this close to the goal ends the trial
-    refit: RefitConfig = RefitConfig(num_plan_points=96)
+    # The refit of a quarter of the Hungarian solves (200 Adam steps, a solve every 20: 10 a fit, not 40). On 85
+    # validation trials it changed no trial's outcome against the full refit (`full_refit`) and cut the refits'
+    # time 6x on the 2-core CPU (experiments/results/ablate_refit_cost/, `refit-steps200-assign20`); default since
+    # session 18 (Table II remade with it).
+    refit: RefitConfig = RefitConfig(num_plan_points=96, steps=200, assign_every=20)
     push_refit_after: int = 1  # pushes refit from this many segments on (a sliding contact's first track is short)
     # Seconds of a push's approach from the pre-contact pose (15 cm back) to the contact; None: the grasps' approach
     # (`primitives.Timing.approach`, 0.25 s, peaking near 0.9 m/s). A closed hand that meets the part early (a back
@@ -94,10 +98,14 @@ class ExecuteConfig:
 
     @classmethod
     def gpu(cls) -> "ExecuteConfig":
-        """A refit of a quarter of the Hungarian solves (200 Adam steps, a solve every 20: 10 a fit, not 40): on an
-        accelerator the refit costs its sequential depth. On 85 validation trials it changed no trial's outcome
-        (experiments/results/ablate_refit_cost/, `refit-steps200-assign20`)."""
-        return cls(refit=RefitConfig(num_plan_points=96, steps=200, assign_every=20))
+        """The same as `cpu`: the cheaper refit serves both (on an accelerator a refit costs its sequential depth,
+        which its 10 solves a fit keep short)."""
+        return cls()
+
+    @classmethod
+    def full_refit(cls) -> "ExecuteConfig":
+        """The refit of the Table II records before session 18: 400 Adam steps, a Hungarian solve every 10."""
+        return cls(refit=RefitConfig(num_plan_points=96))
 
 
 @dataclasses.dataclass(frozen=True)

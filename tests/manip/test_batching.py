@@ -89,7 +89,7 @@ def test_two_door_executions_stepped_together_end_where_each_ends_alone(tmp_path
     qpos = gscene.model.qpos0.copy()
     estimates = [JointEstimate.create("revolute", np.asarray(rodrigues(np.array([1.0, 0, 0]), math.radians(d))) @ axis,
                                       anchor + np.array([0.0, shift, 0.0])) for d, shift in ((15, 0.1), (8, -0.05))]
-    config = ExecuteConfig.gpu()  # the cheaper refit: this test is about the stepping, not the fit
+    config = ExecuteConfig()
     goal = math.radians(45)
 
     def arguments(estimate, copies):

@@ -22,7 +22,7 @@ START, DELTA = 0.1, math.radians(45)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", ["cpu", "gpu"])  # gpu: the refit with a quarter of the Hungarian solves
+@pytest.mark.parametrize("preset", ["cpu", "full_refit"])  # cpu: the refit of a quarter of the solves
 def test_adaptive_execution_opens_the_door_open_loop_does_not(tmp_path, preset):
     gscene = build_gripper_scene(convert(door_object(), tmp_path / "door").xml_path, GripperConfig.cpu())
     centre, rotation, width, axis, anchor = handle_grasp(gscene)
