@@ -83,11 +83,11 @@ def push_prior(proposals, joint_type: int, axis, origin, direction: int, lead_we
 def grasp_scores(scorer, points, outputs, part, proposals, up, input_frame: str, hand=None) -> np.ndarray:
     """(K,) scorer outputs s in [0, 1] for the proposals; `scorer` = (ScorerConfig, params); `hand` as in
     `scorer_inputs`."""
-    from gamma_jax.grasp.scorer import score
+    from gamma_jax.grasp.scorer import score_jit
 
     config, params = scorer
     inputs = scorer_inputs(points, outputs, part, proposals, up, input_frame, hand)
-    return np.asarray(score(config, params, jax.tree.map(np.asarray, inputs)))
+    return np.asarray(score_jit(config, params, jax.tree.map(np.asarray, inputs)))
 
 
 def choose(scores: np.ndarray | None, valid: np.ndarray, rng: np.random.Generator) -> int | None:

@@ -15,7 +15,6 @@ the label balance so that rare successes are not drowned.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 from pathlib import Path
 from typing import Callable, Sequence
@@ -94,8 +93,13 @@ def init_scorer(config: ScorerConfig, example: ScorerInputs, key: jax.Array) -> 
 
 
 def score(config: ScorerConfig, params: dict, inputs: ScorerInputs) -> jax.Array:
-    """(B,) scores s in [0, 1]; jit-able."""
+    """(B,) scores s in [0, 1]; jit-able (`score_jit`)."""
     return jax.nn.sigmoid(AffordanceScorer(config).apply({"params": params}, inputs))
+
+
+# `score` compiled per config and input shape: eagerly a call of 128 proposals costs ~30 ms on the 2-core CPU, jitted
+# ~3 ms (the same scores within 2e-7)
+score_jit = jax.jit(score, static_argnums=0)
 
 
 def weighted_bce(logits: jax.Array, labels: jax.Array, positive_weight: jax.Array) -> jax.Array:
@@ -142,7 +146,6 @@ def train_scorer(config: ScorerConfig, inputs: ScorerInputs, labels: np.ndarray,
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss
 
-    score_jit = jax.jit(functools.partial(score, config))  # validation each epoch: eagerly it costs ~1 s a call
 
     device_inputs = jax.tree.map(jnp.asarray, inputs)
     device_labels = jnp.asarray(labels)
@@ -158,7 +161,8 @@ def train_scorer(config: ScorerConfig, inputs: ScorerInputs, labels: np.ndarray,
             losses.append(loss)
         metrics = {"epoch": epoch + 1, "loss": float(jnp.mean(jnp.stack(losses)))}
         if val_inputs is not None and val_labels is not None:
-            metrics.update(evaluate_scores(np.asarray(score_jit(params, val_inputs)), val_labels, prefix="val_"))
+            metrics.update(evaluate_scores(np.asarray(score_jit(config, params, val_inputs)), val_labels,
+                                           prefix="val_"))
         history.append(metrics)
         if progress_fn is not None:
             progress_fn(epoch + 1, metrics)
