@@ -146,7 +146,6 @@ def train_scorer(config: ScorerConfig, inputs: ScorerInputs, labels: np.ndarray,
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss
 
-
     device_inputs = jax.tree.map(jnp.asarray, inputs)
     device_labels = jnp.asarray(labels)
     history = []

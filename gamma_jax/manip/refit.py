@@ -338,7 +338,8 @@ def refit(joint: JointEstimate, start_point: jax.Array, actual_points: jax.Array
     initial_loss = refit_loss(init, start_point, actual_points, valid, config)
     # The fits from the given psi, from the data's own circle or line of the given type (the bounded prior's
     # objective is not convex; fitted to the data alone) and of the other type run as one vmapped fit: one copy of
-    # the solver in the program (a third of the compile) and a third of the sequential depth on an accelerator.
+    # the fit in the program and a third of the sequential depth on an accelerator (the same results; on the 2-core
+    # CPU ~8 % less compile and the same run time).
     starts = {"given": (init, jnp.asarray(True), 1.0)}
     if config.has_prior and config.prior_free_start:
         starts["free"] = (*_other_type_start(init, start_point, actual_points, valid, config, same_type=True), 0.0)
