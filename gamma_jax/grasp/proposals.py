@@ -431,6 +431,9 @@ def stack_clouds(clouds: list[SurfaceCloud]) -> SurfaceCloud:
 def sample_batch(keys, clouds: SurfaceCloud, config: ProposalConfig = ProposalConfig()) -> Proposals:
     """`sample` over a batch of clouds (`stack_clouds`) and keys (B,), vmapped in one compiled program: row b is
     `sample(keys[b], cloud b, config)`. The accelerator's way to propose for every trial of a batch at once."""
+    if clouds.points.ndim != 3 or jnp.shape(keys)[:1] != clouds.points.shape[:1]:
+        raise ProposalError(f"sample_batch needs one key a cloud and clouds with a batch axis (stack_clouds): got keys "
+                            f"{jnp.shape(keys)} for cloud points {clouds.points.shape}")
     return jax.vmap(lambda key, cloud: sample(key, cloud, config))(keys, clouds)
 
 

@@ -97,8 +97,8 @@ def score(config: ScorerConfig, params: dict, inputs: ScorerInputs) -> jax.Array
     return jax.nn.sigmoid(AffordanceScorer(config).apply({"params": params}, inputs))
 
 
-# `score` compiled per config and input shape: eagerly a call of 128 proposals costs ~30 ms on the 2-core CPU, jitted
-# ~3 ms (the same scores within 2e-7)
+# `score` compiled per config and input shape: eagerly a call of 128 proposals cost ~30 ms on the 2-core CPU, jitted
+# ~3 ms, the scores equal within 2e-7 (a one-off timing on 9 validation grasp trials, session 18)
 score_jit = jax.jit(score, static_argnums=0)
 
 

@@ -339,7 +339,7 @@ def refit(joint: JointEstimate, start_point: jax.Array, actual_points: jax.Array
     # The fits from the given psi, from the data's own circle or line of the given type (the bounded prior's
     # objective is not convex; fitted to the data alone) and of the other type run as one vmapped fit: one copy of
     # the fit in the program and a third of the sequential depth on an accelerator (the same results; on the 2-core
-    # CPU ~8 % less compile and the same run time).
+    # CPU ~8 % less compile and the same run time in a one-off timing, session 18; the accelerator is unmeasured).
     starts = {"given": (init, jnp.asarray(True), 1.0)}
     if config.has_prior and config.prior_free_start:
         starts["free"] = (*_other_type_start(init, start_point, actual_points, valid, config, same_type=True), 0.0)
@@ -408,7 +408,7 @@ def refit_batch(joints: JointEstimate, start_points: jax.Array, actual_points: j
     as long as its slowest trial, and a CPU gains nothing from wide vectors, so small chunks are faster there. A
     batch that is not a multiple of k is padded with its last trial (the results sliced off): `lax.map` would
     compile a second program for the remainder, doubling the compile (18 s against 9 s for 12 trials in chunks
-    of 8 on the 2-core CPU).
+    of 8 on the 2-core CPU: a one-off timing in session 18, not a committed benchmark).
     """
     if valid is None:
         valid = jnp.ones(actual_points.shape[:-1], bool)

@@ -152,6 +152,8 @@ def test_a_batch_of_clouds_samples_what_each_cloud_samples_alone():
     small = surface_cloud(handle_scene()[0][:900], CONFIG)
     with pytest.raises(ProposalError, match="cloud 1 is padded to 1024 points, cloud 0 to 8192"):
         stack_clouds([clouds[0], small])
+    with pytest.raises(ProposalError, match=r"one key a cloud .* got keys \(2,\) for cloud points \(3, 8192, 3\)"):
+        sample_batch(jax.numpy.stack(keys[:2]), stack_clouds(clouds), CONFIG)
 
 
 def test_strict_mode_on_a_complete_cloud_is_antipodal_at_both_contacts():
