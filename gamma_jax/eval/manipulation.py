@@ -9,7 +9,8 @@ Variants: `full` (scorer + adaptation), `no-affordance` (a random proposal), `no
 first estimate), `oracle` (the true joint and the true part's points, adaptation off).
 Trials of one object and one variant run as one batch on the rollout engine.
 The per-trial pieces are shared with `gamma_jax.demo` (one trial, with figures): `prepare_trial_details` (the record
-and the cloud, estimate, proposals and scores behind it) and `execute_prepared` (the batch's execution and outcomes).
+and the cloud, estimate, proposals and scores behind it; `eval.prepare`, where an object's trials are prepared as one
+batch) and `execute_prepared` (the batch's execution and outcomes).
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ import jax
 import numpy as np
 
 from gamma_jax import kinematics
-from gamma_jax.grasp import affordance
-from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose
-from gamma_jax.grasp.types import ProposalKind, take
+from gamma_jax.eval.prepare import (PreparedTrial, approaches_from_behind, prepare_trial,  # noqa: F401 (the API)
+                                    prepare_trial_details, prepare_trials)
+from gamma_jax.grasp.proposals import ProposalConfig
 from gamma_jax.manip.batching import run_alone
-from gamma_jax.manip.execute import ExecuteConfig, execute_steps, padded_size, tip_offset
+from gamma_jax.manip.execute import ExecuteConfig, execute_steps
 from gamma_jax.manip.tasks import Task, outcome, sample_trial
 from gamma_jax.manip.types import JointEstimate, stack
 from gamma_jax.sim.gripper import GripperScene
@@ -56,12 +57,6 @@ class ManipBenchConfig:
         return cls(execute=ExecuteConfig.gpu())  # the same refit as cpu since session 18 (ExecuteConfig)
 
 
-def _to_world(rotation_wc, position_w, point=None, vector=None):
-    if point is not None:
-        return np.asarray(point, np.float64) @ rotation_wc.T + position_w
-    return np.asarray(vector, np.float64) @ rotation_wc.T
-
-
 def axis_error_deg(axis, true_axis) -> float:
     return float(kinematics.axis_angle_error_deg(np.asarray(axis, np.float32), np.asarray(true_axis, np.float32)))
 
@@ -70,161 +65,6 @@ def origin_error(axis, origin, true_axis, true_origin) -> float:
     """Distance between the two axis lines (object units)."""
     return float(kinematics.line_distance(np.asarray(origin, np.float32), np.asarray(axis, np.float32),
                                           np.asarray(true_origin, np.float32), np.asarray(true_axis, np.float32)))
-
-
-@dataclasses.dataclass(frozen=True)
-class PreparedTrial:
-    """One trial as `prepare_trial_details` left it: the record (`prepare_trial`'s dict) and what led to it, for
-    figures (`gamma_jax.demo`). Fields past `record` are None where the trial failed before reaching them."""
-
-    record: dict
-    arrays: dict | None = None  # render_scene's arrays of the trial's one cloud (camera frame, labels, pose)
-    estimate: object = None  # the ArticulationEstimate of that cloud
-    part: object = None  # the PartEstimate manipulated (the oracle's true part for variant "oracle")
-    proposals: object = None  # every proposal on it (grasp.types.Proposals)
-    scores: np.ndarray | None = None  # (K,) their scores (None: the random "no-affordance" choice)
-    index: int | None = None  # the chosen proposal
-
-
-def prepare_trial(task: Task, setup, gscene: GripperScene, predictor, scorer, render_config, key, variant: str,
-                  config: ManipBenchConfig, rng: np.random.Generator, infer_config=None) -> dict:
-    """Render, estimate, propose and choose for one drawn trial: everything `execute` needs, or a failure reason."""
-    return prepare_trial_details(task, setup, gscene, predictor, scorer, render_config, key, variant, config, rng,
-                                 infer_config).record
-
-
-def prepare_trial_details(task: Task, setup, gscene: GripperScene, predictor, scorer, render_config, key,
-                          variant: str, config: ManipBenchConfig, rng: np.random.Generator,
-                          infer_config=None, stage_fn=None) -> PreparedTrial:
-    """`prepare_trial` keeping the cloud, the estimate, the proposals and their scores beside the record.
-    `stage_fn(name)`, when given, is called as each stage begins: "render", "estimate", "proposals", "scores"."""
-    return prepare_trials([(task, setup, key, rng)], gscene, predictor, scorer, render_config, variant, config,
-                          infer_config, stage_fn)[0]
-
-
-def prepare_trials(trials, gscene: GripperScene, predictor, scorer, render_config, variant: str,
-                   config: ManipBenchConfig, infer_config=None, stage_fn=None) -> list[PreparedTrial]:
-    """`prepare_trial_details` for many drawn trials of one object: `trials` holds (task, setup, key, rng) tuples.
-
-    Every trial's cloud is rendered in one renderer call (`data.generate.render_samples`, each with the camera its
-    own key draws: the clouds one-by-one renders give) and the network runs on them in one call, its batch padded to
-    `manip.execute.padded_size` so that objects with different trial counts share a few compiled shapes; the
-    clustering, proposals, scores and choice then run per trial on the host. One compile and one device round trip
-    an object instead of one a trial (per-trial rendering rebuilt the renderer, ~2 s a trial on the 2-core CPU)."""
-    from gamma_jax.data.generate import render_samples, view_keys
-
-    if not trials:
-        return []
-    stage = stage_fn or (lambda name: None)
-    stage("render")
-    keys = jax.numpy.concatenate([view_keys(key, 1) for _, _, key, _ in trials])
-    rendered = render_samples(gscene.scene, keys, np.stack([setup.object_qpos for _, setup, _, _ in trials]),
-                              render_config)
-    stage("estimate")
-    count, size = len(trials), padded_size(len(trials))
-    points = np.asarray(rendered["points"], np.float32)
-    ups = np.asarray(rendered["camera_rotation"], np.float64)[:, 2]
-    pad = lambda x: np.concatenate([x, np.repeat(x[-1:], size - count, axis=0)])  # noqa: E731
-    outputs = predictor(pad(points), up=pad(ups))
-    estimates = [None] * count
-    if infer_config is not None and infer_config.clusterer == "jax":  # the batch's clustering in one device call
-        from gamma_jax.infer import estimate_batch
-
-        estimates = estimate_batch(pad(points), outputs, config=infer_config)[:count]
-    prepared = []
-    for i, (task, setup, key, rng) in enumerate(trials):
-        arrays = {name: value[i:i + 1] for name, value in rendered.items()}
-        prepared.append(_prepare_rendered(task, setup, key, gscene, predictor, scorer, arrays,
-                                          jax.tree.map(lambda value: value[i], outputs), variant, config, rng,
-                                          infer_config, stage, estimates[i]))
-    return prepared
-
-
-def _prepare_rendered(task: Task, setup, key, gscene: GripperScene, predictor, scorer, arrays: dict, outputs,
-                      variant: str, config: ManipBenchConfig, rng: np.random.Generator, infer_config,
-                      stage, estimate=None) -> PreparedTrial:
-    """One trial from its rendered cloud (`arrays`, a batch of one) and the network's `outputs` on it (and its
-    `estimate` when the batch was clustered already); `key` draws its proposals."""
-    from gamma_jax.eval.metrics import iou_matrix
-    from gamma_jax.infer import InferConfig, estimate_articulation
-
-    points = np.asarray(arrays["points"][0], np.float32)
-    rotation_wc, position_w = arrays["camera_rotation"][0], arrays["camera_position"][0]
-    true_axis, true_origin = arrays["part_axis_world"][0][setup.part], arrays["part_origin_world"][0][setup.part]
-    record = {"task": task.name, "part": setup.part, "delta": setup.delta, "start": setup.start, "goal": setup.goal,
-              "true_axis": true_axis, "true_origin": true_origin}
-    target = np.asarray(arrays["instance"][0]) == setup.part + 1
-    if target.sum() < 20:
-        return PreparedTrial({**record, "failure": "target part not visible"}, arrays)
-    up = rotation_wc[2]
-    if estimate is None:
-        estimate = estimate_articulation(points, outputs, config=infer_config or InferConfig())
-    if variant == "oracle":
-        from gamma_jax.infer.estimate import PartEstimate
-
-        part = PartEstimate(joint_type=int(task.joint_type), axis=rotation_wc.T @ true_axis,
-                            origin=rotation_wc.T @ (true_origin - position_w), point_indices=np.nonzero(target)[0],
-                            confidence=1.0, type_vote=1.0,
-                            feature=np.asarray(outputs.point_features)[target].mean(axis=0))
-    else:
-        if estimate.is_empty:
-            return PreparedTrial({**record, "failure": f"no part estimated ({estimate.message})"}, arrays, estimate)
-        iou = iou_matrix(estimate.part_masks(), target[None])[:, 0]
-        best = int(np.argmax(iou))
-        if iou[best] < config.min_iou:
-            failure = f"no estimated part overlaps the target (best IoU {iou[best]:.2f})"
-            return PreparedTrial({**record, "failure": failure}, arrays, estimate)
-        part = estimate.parts[best]
-    axis_w = _to_world(rotation_wc, position_w, vector=part.axis)
-    origin_w = _to_world(rotation_wc, position_w, point=part.origin)
-    stage("proposals")
-    try:
-        proposals = propose(key, points, config.proposal, part=part.point_indices)
-    except ProposalError as error:
-        return PreparedTrial({**record, "failure": f"no proposals ({error})"}, arrays, estimate, part)
-    kind = ProposalKind.GRASP if task.needs_grasp else ProposalKind.PUSH
-    valid = np.asarray(proposals.valid) & (np.asarray(proposals.kind) == kind)
-    stage("scores")
-    if variant == "no-affordance":
-        scores = None
-    elif task.needs_grasp:
-        scores = affordance.grasp_scores(scorer, points, outputs, part, proposals, up,
-                                         predictor.net_config.input_frame,
-                                         config.proposal) if scorer is not None else None
-    else:
-        scores = affordance.push_prior(proposals, part.joint_type, part.axis, part.origin, task.direction,
-                                       config.push_lead_weight)
-    index = affordance.choose(scores, valid, rng)
-    if index is None:
-        return PreparedTrial({**record, "failure": "no valid proposal"}, arrays, estimate, part, proposals, scores)
-    chosen = take(proposals, np.array([index]))
-    # the true part under the chosen contact's cloud point (-1: the body): another part means the estimate merged it
-    contact_part = int(np.asarray(arrays["instance"][0])[int(np.asarray(chosen.contact_index)[0, 0])]) - 1
-    rotation = rotation_wc @ np.asarray(chosen.rotation[0], np.float64)
-    if task.needs_grasp:
-        tip = _to_world(rotation_wc, position_w, point=np.asarray(chosen.fingertip[0]))
-        position = tip - tip_offset(gscene) * rotation[:, 2]
-    else:
-        position = _to_world(rotation_wc, position_w, point=np.asarray(chosen.position[0]))
-    goal = task.direction * setup.delta
-    if int(part.joint_type) != int(task.joint_type):  # carry Delta across the type mismatch through a lever arm
-        part_points = _to_world(rotation_wc, position_w, point=points[part.point_indices])
-        lever = float(np.max(np.linalg.norm(part_points - position, axis=1)))
-        goal = goal * lever if int(part.joint_type) == JointType.PRISMATIC else goal / max(lever, 1e-3)
-    record = {**record, "failure": "", "object_qpos": setup.object_qpos, "joint_type": int(part.joint_type),
-              "axis": axis_w, "origin": origin_w, "position": position, "rotation": rotation,
-              "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
-              "contact_part": contact_part,
-              "back_push": bool(not task.needs_grasp and approaches_from_behind(rotation, position, position_w)),
-              "score": None if scores is None else float(np.asarray(scores)[index])}
-    return PreparedTrial(record, arrays, estimate, part, proposals, scores, index)
-
-
-def approaches_from_behind(rotation, position, camera_position) -> bool:
-    """Whether a hand at `rotation` (its approach the third column) moving onto `position` travels toward the camera:
-    a push onto the seen surface's hidden side (world frame)."""
-    approach = np.asarray(rotation, np.float64)[:, 2]
-    return float(approach @ (np.asarray(camera_position, np.float64) - np.asarray(position, np.float64))) > 0.0
 
 
 def choice_stream(seed: int, task_index: int, trial: int) -> np.random.Generator:

@@ -21,19 +21,21 @@ from gamma_jax.types import JointType
 
 
 def scorer_inputs(points: np.ndarray, outputs, part, proposals, up: np.ndarray, input_frame: str,
-                  hand=None) -> ScorerInputs:
+                  hand=None, local=None) -> ScorerInputs:
     """ScorerInputs of K proposals on one estimated `part` of a camera-frame cloud (levelled, scale-normalised;
     the local geometry in the hand frame, metres). `hand`: the ProposalConfig the proposals came from (default
-    `ProposalConfig()`), for the hand's size and the free-space settings."""
+    `ProposalConfig()`), for the hand's size and the free-space settings; `local`: their (K, LOCAL_WIDTH) local
+    features when already computed (`grasp.batch.grasp_scores_batch` computes a batch's in one call)."""
     from gamma_jax.grasp.local import local_feature
     from gamma_jax.grasp.proposals import ProposalConfig
 
     hand = hand or ProposalConfig()
     mask = np.zeros(len(points), bool)
     mask[np.asarray(part.point_indices)] = True
-    local = local_feature(jnp.asarray(points, jnp.float32), jnp.ones(len(points), bool), jnp.asarray(mask),
-                          jnp.zeros(3), jnp.asarray(proposals.position), jnp.asarray(proposals.rotation),
-                          jnp.asarray(proposals.depth), jnp.asarray(proposals.alignment), hand)
+    if local is None:
+        local = local_feature(jnp.asarray(points, jnp.float32), jnp.ones(len(points), bool), jnp.asarray(mask),
+                              jnp.zeros(3), jnp.asarray(proposals.position), jnp.asarray(proposals.rotation),
+                              jnp.asarray(proposals.depth), jnp.asarray(proposals.alignment), hand)
     rotation = input_rotation(input_frame, up, ())  # input-from-camera
     centre, scale = (np.asarray(a, np.float64) for a in cloud_frame(points @ rotation.T))
     count = proposals.num

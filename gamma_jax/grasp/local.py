@@ -55,3 +55,11 @@ def local_feature(points, valid, part, viewpoint, position, rotation, depth, ali
                                bin_size=hand.free_space_bin, tolerance=hand.free_space_tolerance)
     scalars = jnp.stack([depth / hand.finger_length, alignment[:, 0], alignment[:, 1], occlusion], -1)
     return jnp.concatenate([grids, scalars], -1)
+
+
+@functools.partial(jax.jit, static_argnames="hand")
+def local_feature_batch(points, valid, part, viewpoint, position, rotation, depth, alignment, hand):
+    """`local_feature` over a batch of B clouds and their K grasps (every argument with a leading B axis), one
+    vmapped program: (B, K, LOCAL_WIDTH)."""
+    return jax.vmap(lambda *args: local_feature(*args, hand=hand))(points, valid, part, viewpoint, position,
+                                                                   rotation, depth, alignment)

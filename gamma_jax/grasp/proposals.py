@@ -35,9 +35,7 @@ part's points around it in its tangent plane centred on it).
 Speed (`experiments/bench_proposals.py --config cpu`: valid grasps and pushes per part, CPU and wall seconds, the
 per-cloud checks and normals, the one-off compile per preset and point bucket): `experiments/results/proposals_cpu.md`
 and the `.json` beside it.
-Batches. `sample_batch` runs `sample` over a batch of clouds of one point bucket (`stack_clouds`) in one vmapped
-program, row for row what each cloud gives alone; it is the accelerator's way to propose for a batch of trials. The
-manipulation benchmark still proposes trial by trial (its normals are estimated on the host, `grasp.normals`).
+Batches of clouds (one sampler program for many trials): `gamma_jax.grasp.batch`.
 """
 
 from __future__ import annotations
@@ -412,29 +410,6 @@ def sample(key, cloud: SurfaceCloud, config: ProposalConfig = ProposalConfig()) 
     kinds = ([sample_grasps(k_grasp, cloud, config)] if config.num_grasps else []) + (
         [sample_pushes(k_push, cloud, config)] if config.num_pushes else [])
     return concatenate(kinds)
-
-
-def stack_clouds(clouds: list[SurfaceCloud]) -> SurfaceCloud:
-    """One SurfaceCloud with a leading batch axis from clouds padded to the same size (one object's trial clouds
-    all have the render's point count); a ProposalError names the first size that differs."""
-    if not clouds:
-        raise ProposalError("stack_clouds needs at least one SurfaceCloud")
-    size = clouds[0].points.shape[0]
-    for index, cloud in enumerate(clouds):
-        if cloud.points.shape[0] != size:
-            raise ProposalError(f"stack_clouds: cloud {index} is padded to {cloud.points.shape[0]} points, cloud 0 to "
-                                f"{size}: batch clouds of one point bucket (ProposalConfig.point_bucket)")
-    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *clouds)
-
-
-@functools.partial(jax.jit, static_argnames="config")
-def sample_batch(keys, clouds: SurfaceCloud, config: ProposalConfig = ProposalConfig()) -> Proposals:
-    """`sample` over a batch of clouds (`stack_clouds`) and keys (B,), vmapped in one compiled program: row b is
-    `sample(keys[b], cloud b, config)`. The accelerator's way to propose for every trial of a batch at once."""
-    if clouds.points.ndim != 3 or jnp.shape(keys)[:1] != clouds.points.shape[:1]:
-        raise ProposalError(f"sample_batch needs one key a cloud and clouds with a batch axis (stack_clouds): got keys "
-                            f"{jnp.shape(keys)} for cloud points {clouds.points.shape}")
-    return jax.vmap(lambda key, cloud: sample(key, cloud, config))(keys, clouds)
 
 
 def propose(key, points, config: ProposalConfig = ProposalConfig(), *, part=None, labels=None, normals=None,

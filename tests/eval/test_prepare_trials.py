@@ -115,3 +115,34 @@ def test_device_clustering_of_the_batch_chooses_what_the_host_chooses(cabinet_sc
             assert ours.index == theirs.index
             np.testing.assert_allclose(ours.record["position"], theirs.record["position"], atol=1e-4)
     assert sum(not d.record["failure"] for d in device) >= 1
+
+
+@pytest.mark.slow
+def test_a_batch_scores_its_grasps_as_one_by_one(cabinet_scene):
+    """The full variant: every pull trial's grasps scored in one scorer program (a fresh scorer: its scores differ
+    from grasp to grasp) give each trial the scores and the grasp that scoring it alone gives."""
+    from gamma_jax.grasp.features import example_inputs
+    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
+    from gamma_jax.infer.predict import load_predictor
+
+    predictor = load_predictor(None)
+    net = predictor.net_config
+    config = ScorerConfig.cpu()
+    scorer = (config, init_scorer(config, example_inputs(net.sa_levels[-1].out_features, net.head_width),
+                                  jax.random.key(1)))
+    render = render_config(net.num_points)
+    drawn = draw_trials(cabinet_scene, "pull-door,pull-drawer,push-door", seed=5, first_key=30, stream_seed=2)
+    batch = prepare_trials(drawn, cabinet_scene, predictor, scorer, render, "full", CHEAP)
+    scored = 0
+    for t, (task, setup, key, _) in enumerate(drawn):
+        one = prepare_trial_details(task, setup, cabinet_scene, predictor, scorer, render, key, "full", CHEAP,
+                                    choice_stream(2, t, 0))
+        assert batch[t].record["failure"] == one.record["failure"], task.name
+        if one.record["failure"]:
+            continue
+        assert batch[t].index == one.index
+        np.testing.assert_allclose(batch[t].scores, one.scores, atol=1e-5)
+        if task.needs_grasp:
+            scored += 1
+            assert np.ptp(one.scores[np.asarray(one.proposals.valid)]) > 1e-4
+    assert scored >= 1  # at least one pull trial reached its scores

@@ -15,8 +15,7 @@ from gamma_jax.grasp import types as gt
 from gamma_jax.grasp.hand import hand_boxes, hand_coordinates, inside_hand, points_in_boxes
 from gamma_jax.grasp.normals import CloudError, estimate_normals
 from gamma_jax.grasp.plot import plot_proposals
-from gamma_jax.grasp.proposals import (ProposalConfig, ProposalError, propose, resolve_part_mask, sample, sample_batch,
-                                      stack_clouds, surface_cloud)
+from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, propose, resolve_part_mask, sample, surface_cloud
 from tests.helpers.handles import CONFIG, PANEL_Z, handle_scene
 
 def _inside_hand_numpy(local, opening, depth, config):
@@ -132,28 +131,6 @@ def test_sampling_is_deterministic_for_a_key(scene, proposals):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     other = propose(jax.random.key(1), points, CONFIG, part=1, labels=labels)
     assert not np.array_equal(np.asarray(other.contact_index), np.asarray(proposals.contact_index))
-
-
-def test_a_batch_of_clouds_samples_what_each_cloud_samples_alone():
-    """`sample_batch` (vmapped, for the accelerator) gives each row what `sample` gives its cloud: two scenes, each
-    handle as the part, their own keys."""
-    clouds, keys = [], []
-    for seed, part in ((0, 1), (1, 2), (2, 1)):
-        points, _, labels = handle_scene(seed=seed)  # 7765-7786 points: all padded to 8192
-        clouds.append(surface_cloud(points, CONFIG, part=part, labels=labels))
-        keys.append(jax.random.key(seed + 10))
-    batch = sample_batch(jax.numpy.stack(keys), stack_clouds(clouds), CONFIG)
-    for row, (key, cloud) in enumerate(zip(keys, clouds)):
-        alone = sample(key, cloud, CONFIG)
-        assert int(np.asarray(alone.valid).sum()) > 0
-        np.testing.assert_array_equal(np.asarray(batch.valid[row]), np.asarray(alone.valid))
-        np.testing.assert_array_equal(np.asarray(batch.contact_index[row]), np.asarray(alone.contact_index))
-        np.testing.assert_allclose(np.asarray(batch.position[row]), np.asarray(alone.position), atol=1e-5)
-    small = surface_cloud(handle_scene()[0][:900], CONFIG)
-    with pytest.raises(ProposalError, match="cloud 1 is padded to 1024 points, cloud 0 to 8192"):
-        stack_clouds([clouds[0], small])
-    with pytest.raises(ProposalError, match=r"one key a cloud .* got keys \(2,\) for cloud points \(3, 8192, 3\)"):
-        sample_batch(jax.numpy.stack(keys[:2]), stack_clouds(clouds), CONFIG)
 
 
 def test_strict_mode_on_a_complete_cloud_is_antipodal_at_both_contacts():

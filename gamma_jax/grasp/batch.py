@@ -1,0 +1,104 @@
+"""Proposals and grasp scores for a batch of clouds in one compiled program each: the accelerator's way to prepare
+many trials at once, row for row what each cloud gives alone.
+
+`sample_batch` vmaps `proposals.sample` over clouds of one point bucket (`stack_clouds`); `propose_batch` takes the
+host's surface clouds (normals and part masks checked per cloud, `proposals.surface_cloud`), pads the batch to a
+given size with copies of its last cloud (so that batches of different sizes share a few compiled shapes) and
+returns each cloud's Proposals. `grasp_scores_batch` does the same for the affordance scorer: the local-geometry
+feature of every trial's proposals in one vmapped call (`grasp.local.local_feature_batch`), then one scorer call
+over all of them. The manipulation benchmark prepares an object's trials with these (`eval.prepare`).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, SurfaceCloud, sample
+from gamma_jax.grasp.types import Proposals
+
+
+def stack_clouds(clouds: list[SurfaceCloud]) -> SurfaceCloud:
+    """One SurfaceCloud with a leading batch axis from clouds padded to the same size (one object's trial clouds
+    all have the render's point count); a ProposalError names the first size that differs."""
+    if not clouds:
+        raise ProposalError("stack_clouds needs at least one SurfaceCloud")
+    size = clouds[0].points.shape[0]
+    for index, cloud in enumerate(clouds):
+        if cloud.points.shape[0] != size:
+            raise ProposalError(f"stack_clouds: cloud {index} is padded to {cloud.points.shape[0]} points, cloud 0 to "
+                                f"{size}: batch clouds of one point bucket (ProposalConfig.point_bucket)")
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *clouds)
+
+
+@functools.partial(jax.jit, static_argnames="config")
+def sample_batch(keys, clouds: SurfaceCloud, config: ProposalConfig = ProposalConfig()) -> Proposals:
+    """`sample` over a batch of clouds (`stack_clouds`) and keys (B,), vmapped in one compiled program: row b is
+    `sample(keys[b], cloud b, config)`."""
+    if clouds.points.ndim != 3 or jnp.shape(keys)[:1] != clouds.points.shape[:1]:
+        raise ProposalError(f"sample_batch needs one key a cloud and clouds with a batch axis (stack_clouds): got keys "
+                            f"{jnp.shape(keys)} for cloud points {clouds.points.shape}")
+    return jax.vmap(lambda key, cloud: sample(key, cloud, config))(keys, clouds)
+
+
+def _pad_rows(rows: list, size: int | None) -> list:
+    """`rows` with copies of its last entry appended up to `size` (None or <= len: unchanged)."""
+    return rows + [rows[-1]] * max(0, (size or 0) - len(rows))
+
+
+def unstack(batch, count: int) -> list:
+    """The first `count` rows of a batched pytree, one pytree each."""
+    return [jax.tree.map(lambda leaf, b=b: leaf[b], batch) for b in range(count)]
+
+
+def propose_batch(keys: list, clouds: list[SurfaceCloud], config: ProposalConfig = ProposalConfig(),
+                  size: int | None = None) -> list[Proposals]:
+    """Each cloud's `sample(keys[b], clouds[b], config)`, from one `sample_batch` call over the batch padded to
+    `size` rows (None: no padding)."""
+    if len(keys) != len(clouds):
+        raise ProposalError(f"propose_batch: {len(keys)} keys for {len(clouds)} clouds")
+    if not clouds:
+        return []
+    batch = sample_batch(jnp.stack(_pad_rows(list(keys), size)), stack_clouds(_pad_rows(list(clouds), size)), config)
+    return unstack(batch, len(clouds))
+
+
+def grasp_scores_batch(scorer, points: np.ndarray, outputs: list, parts: list, proposals: list[Proposals],
+                       ups: np.ndarray, input_frame: str, hand: ProposalConfig | None = None,
+                       size: int | None = None) -> list[np.ndarray]:
+    """`affordance.grasp_scores` for B trials of one point count: `points` (B, N, 3), per trial the network's
+    `outputs`, the estimated part and its K proposals, `ups` (B, 3). The local features come from one vmapped call
+    and the scores from one scorer call, the batch padded to `size` trials. Returns B arrays (K,)."""
+    from gamma_jax.grasp.affordance import scorer_inputs
+    from gamma_jax.grasp.local import local_feature_batch
+    from gamma_jax.grasp.scorer import score_jit, stack_inputs
+
+    count = len(proposals)
+    if not (len(points) == len(outputs) == len(parts) == len(ups) == count):
+        raise ValueError(f"grasp_scores_batch: {len(points)} clouds, {len(outputs)} outputs, {len(parts)} parts, "
+                         f"{len(ups)} up vectors for {count} proposal sets")
+    if count == 0:
+        return []
+    if len({p.num for p in proposals}) != 1:
+        raise ValueError(f"grasp_scores_batch: every trial needs the same number of proposals (one ProposalConfig), "
+                         f"got {sorted({p.num for p in proposals})}")
+    hand = hand or ProposalConfig()
+    points = np.asarray(points, np.float32)
+    masks = np.zeros(points.shape[:2], bool)
+    for b, part in enumerate(parts):
+        masks[b, np.asarray(part.point_indices)] = True
+    stacked = jax.tree.map(lambda *leaves: jnp.stack(leaves), *_pad_rows(list(proposals), size))
+    pad = lambda x: np.concatenate([x, np.repeat(x[-1:], max(0, (size or 0) - count), axis=0)])  # noqa: E731
+    local = local_feature_batch(jnp.asarray(pad(points)), jnp.ones(pad(masks).shape, bool), jnp.asarray(pad(masks)),
+                                jnp.zeros((len(stacked.position), 3)), stacked.position, stacked.rotation,
+                                stacked.depth, stacked.alignment, hand)
+    local = np.asarray(local)
+    rows = [scorer_inputs(points[b], outputs[b], parts[b], proposals[b], ups[b], input_frame, hand, local=local[b])
+            for b in range(count)]
+    config, params = scorer
+    scores = np.asarray(score_jit(config, params, stack_inputs(_pad_rows(rows, size))))
+    num = proposals[0].num
+    return [scores[b * num:(b + 1) * num] for b in range(count)]
