@@ -11,7 +11,9 @@ training shards, scored on every validation trial: ROC AUC, and per (cloud, part
 proposal against a random one (`eval.grasp.group_metrics`, the grasp benchmark's metrics). Validation objects only
 choose; the test splits are never touched. `--add-local FIELD ...` appends the log of a label column (e.g.
 `contact_vote_ratio`) to the local feature of train and validation trials: a candidate input, tried here before the
-library grows it. Writes curve.json, curve.md and curve.png.
+library grows it. `--baseline-scorer DIR` also scores the validation trials with a saved scorer (e.g. the shipped
+`gamma_jax/assets/checkpoints/affordance_gpu`, trained on other labels): the row to beat, on the same trials.
+Writes curve.json, curve.md and curve.png.
 """
 
 from __future__ import annotations
@@ -65,7 +67,18 @@ def run(args) -> dict:
                          "train_trials": int(len(train["success"])), "final_loss": history[-1]["loss"],
                          "saturated": float(np.mean(scores > 0.999)), **metrics})
             print(json.dumps(rows[-1]), flush=True)
+    baseline = None
+    if args.baseline_scorer:
+        from gamma_jax.grasp.features import example_inputs
+        from gamma_jax.grasp.scorer import load_scorer
+
+        example = example_inputs(val["x_global_feature"].shape[1], val["x_part_feature"].shape[1])
+        saved, params = load_scorer(args.baseline_scorer, example)
+        scores = np.asarray(score(saved, params, val_inputs))
+        baseline = {"scorer": args.baseline_scorer, **group_metrics(scores, val_success, part_groups(val))}
+        print(json.dumps(baseline), flush=True)
     return {"date": datetime.date.today().isoformat(), "device": device_description(), "commit": git_commit(),
+            "baseline": baseline,
             "command": "python " + " ".join(["experiments/scorer_data_curve.py", *sys.argv[1:]]),
             "config": configs.to_dict(base), "add_local": list(args.add_local), "labels": args.labels, "val_labels": args.val_labels,
             "val_trials": int(len(val_success)), "val_objects": int(len(np.unique(val["object"]))), "rows": rows}
@@ -101,6 +114,9 @@ def write(report: dict, out: Path) -> None:
              *([f"Extra local inputs (log): {', '.join(report['add_local'])}.", ""] if report.get("add_local") else []),
              f"Validation: {report['val_objects']} objects, {report['val_trials']} trials; random proposal "
              f"{report['summary'][0]['random']:.1f} % per (cloud, part). Mean +- std over seeds.", "",
+             *([f"Baseline `{report['baseline']['scorer']}` on the same trials: ROC AUC "
+                f"{report['baseline']['roc_auc']:.3f}, top-1 {report['baseline']['top1_success']:.1f} %.", ""]
+               if report.get("baseline") else []),
              "| train objects | trials | epochs | weight decay | seeds | val ROC AUC | drawer ROC AUC | val top-1 % | "
              "scores > 0.999 |", "|---|---|---|---|---|---|---|---|---|"]
     for s in report["summary"]:
@@ -143,6 +159,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--add-local", nargs="*", default=[],
                         help="label columns appended (as logs) to the scorer's local feature, e.g. contact_vote_ratio")
+    parser.add_argument("--baseline-scorer", default=None, help="a saved scorer folder to score the validation trials with")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     write(run(args), Path(args.out))
