@@ -54,7 +54,8 @@ class ManipBenchConfig:
 
     @classmethod
     def gpu(cls) -> "ManipBenchConfig":
-        return cls(execute=ExecuteConfig.gpu())  # the same refit as cpu since session 18 (ExecuteConfig)
+        """The same trials as `cpu` (the same refit since session 18), the proposals' normals on the device."""
+        return cls(proposal=dataclasses.replace(cls().proposal, device_normals=True), execute=ExecuteConfig.gpu())
 
 
 def axis_error_deg(axis, true_axis) -> float:

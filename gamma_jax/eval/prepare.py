@@ -3,11 +3,12 @@ or push, for every drawn trial of one object as a batch.
 
 Each stage runs once for the whole batch where it batches: one renderer call (`data.generate.render_samples`, each
 trial's camera from its own key), one network call, one device clustering call with `InferConfig.clusterer` "jax",
-one sampler program for every trial's proposals (`grasp.batch.propose_batch`) and one scorer program for every pull
+one sampler program for every trial's proposals (`grasp.batch.propose_clouds`) and one scorer program for every pull
 trial's grasps (`grasp.batch.grasp_scores_batch`); each batch is padded to `manip.batching.padded_size` rows, so
 that objects with different trial counts share a few compiled shapes. The host does the rest: the clustering (with
-the default clusterers), each trial's part choice, its surface normals (`grasp.normals`), the push prior and the
-choice. Trial for trial this is what preparing one trial alone gives (`prepare_trial_details` is a batch of one).
+the default clusterers), each trial's part choice, its surface normals (`grasp.normals`; on the device with
+`ProposalConfig.device_normals`, the gpu preset), the push prior and the choice. Trial for trial this is what
+preparing one trial alone gives (`prepare_trial_details` is a batch of one).
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ import jax
 import numpy as np
 
 from gamma_jax.grasp import affordance
-from gamma_jax.grasp.batch import grasp_scores_batch, propose_batch
-from gamma_jax.grasp.proposals import ProposalError, surface_cloud
+from gamma_jax.grasp.batch import grasp_scores_batch, propose_clouds
+from gamma_jax.grasp.proposals import ProposalError, resolve_part_mask
 from gamma_jax.grasp.types import ProposalKind, take
 from gamma_jax.manip.batching import padded_size
 from gamma_jax.manip.execute import tip_offset
@@ -164,18 +165,22 @@ def _choose_part(trial: _Trial, variant: str, config, infer_config, estimate) ->
 
 
 def _propose(staged: list[_Trial], config) -> None:
-    """Every pending trial's proposals on its part, from one sampler program (normals on the host, per cloud)."""
-    pending, clouds = [], []
+    """Every pending trial's proposals on its part, from one sampler program (`grasp.batch.propose_clouds`: normals
+    per cloud on the host, or in one device program with `ProposalConfig.device_normals`)."""
+    pending, masks = [], []
     for trial in staged:
         if trial.done is not None:
             continue
         try:
-            clouds.append(surface_cloud(trial.points, config.proposal, part=trial.part.point_indices))
+            masks.append(resolve_part_mask(len(trial.points), trial.part.point_indices))
         except ProposalError as error:
             trial.fail(f"no proposals ({error})")
             continue
         pending.append(trial)
-    proposals = propose_batch([trial.key for trial in pending], clouds, config.proposal, padded_size(len(pending)))
+    if not pending:
+        return
+    proposals = propose_clouds([trial.key for trial in pending], np.stack([trial.points for trial in pending]),
+                               np.stack(masks), config.proposal, padded_size(len(pending)))
     for trial, rows in zip(pending, proposals):
         trial.proposals = rows
 

@@ -4,7 +4,9 @@ many trials at once, row for row what each cloud gives alone.
 `sample_batch` vmaps `proposals.sample` over clouds of one point bucket (`stack_clouds`); `propose_batch` takes the
 host's surface clouds (normals and part masks checked per cloud, `proposals.surface_cloud`), pads the batch to a
 given size with copies of its last cloud (so that batches of different sizes share a few compiled shapes) and
-returns each cloud's Proposals. `grasp_scores_batch` does the same for the affordance scorer: the local-geometry
+returns each cloud's Proposals; `propose_clouds` starts from the raw clouds and their part masks and, with
+`ProposalConfig.device_normals`, estimates every cloud's normals on the device too (`surface_clouds_device`), so that
+nothing of the batch but its checks runs on the host. `grasp_scores_batch` does the same for the affordance scorer: the local-geometry
 feature of every trial's proposals in one vmapped call (`grasp.local.local_feature_batch`), then one scorer call
 over all of them. The manipulation benchmark prepares an object's trials with these (`eval.prepare`).
 """
@@ -12,12 +14,14 @@ over all of them. The manipulation benchmark prepares an object's trials with th
 from __future__ import annotations
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, SurfaceCloud, sample
+from gamma_jax.grasp.normals import CloudError, check_points, estimate_normals_device
+from gamma_jax.grasp.proposals import ProposalConfig, ProposalError, SurfaceCloud, sample, surface_cloud
 from gamma_jax.grasp.types import Proposals
 
 
@@ -64,6 +68,55 @@ def propose_batch(keys: list, clouds: list[SurfaceCloud], config: ProposalConfig
         return []
     batch = sample_batch(jnp.stack(_pad_rows(list(keys), size)), stack_clouds(_pad_rows(list(clouds), size)), config)
     return unstack(batch, len(clouds))
+
+
+@functools.partial(jax.jit, static_argnames=("k", "chunk"))
+def _device_surfaces(points, valid, part, viewpoint, k: int, chunk: int) -> SurfaceCloud:
+    normals, variation = jax.lax.map(lambda row: estimate_normals_device(row[0], row[1], viewpoint, k, chunk),
+                                     (points, valid))
+    batch = points.shape[0]
+    return SurfaceCloud(points=points, normals=normals, variation=variation, valid=valid, part=part,
+                        viewpoint=jnp.broadcast_to(viewpoint, (batch, 3)))
+
+
+def surface_clouds_device(points: np.ndarray, masks: np.ndarray, config: ProposalConfig = ProposalConfig(),
+                          viewpoint=(0.0, 0.0, 0.0)) -> SurfaceCloud:
+    """`proposals.surface_cloud` for B clouds of one point count at once, normals on the device: `points`
+    (B, N, 3), part `masks` (B, N) bool, one `viewpoint`; a stacked SurfaceCloud padded to the point bucket. The
+    host checks the inputs (errors name the cloud)."""
+    points, masks = np.asarray(points), np.asarray(masks)
+    if points.ndim != 3 or points.shape[2] != 3 or masks.shape != points.shape[:2] or masks.dtype != bool:
+        raise CloudError(f"surface_clouds_device needs points (B, N, 3) and bool masks (B, N), got {points.shape} "
+                         f"and {masks.dtype} {masks.shape}")
+    for b in range(len(points)):
+        check_points(points[b], f"cloud {b}")
+        if not masks[b].any():
+            raise ProposalError(f"cloud {b}: the part selects no points (empty part mask): nothing to propose on")
+    if points.shape[1] < config.normal_neighbours:
+        raise CloudError(f"normals need at least k={config.normal_neighbours} points, got {points.shape[1]}")
+    size = -(-points.shape[1] // config.point_bucket) * config.point_bucket
+    pad = size - points.shape[1]
+    valid = np.broadcast_to(np.arange(size) < points.shape[1], (len(points), size))
+    return _device_surfaces(jnp.asarray(np.pad(points, ((0, 0), (0, pad), (0, 0))), jnp.float32), jnp.asarray(valid),
+                            jnp.asarray(np.pad(masks, ((0, 0), (0, pad)))), jnp.asarray(viewpoint, jnp.float32),
+                            config.normal_neighbours, math.gcd(512, size))
+
+
+def propose_clouds(keys: list, points: np.ndarray, masks: np.ndarray, config: ProposalConfig = ProposalConfig(),
+                   size: int | None = None) -> list[Proposals]:
+    """Proposals on the part `masks[b]` of each cloud `points[b]` ((B, N, 3), camera frame), from one sampler
+    program over the batch padded to `size`; normals from the host's cKDTree per cloud, or from one device program
+    with `config.device_normals`."""
+    if len(keys) != len(points):
+        raise ProposalError(f"propose_clouds: {len(keys)} keys for {len(points)} clouds")
+    if len(points) == 0:
+        return []
+    if not config.device_normals:
+        clouds = [surface_cloud(points[b], config, part=np.asarray(masks[b], bool)) for b in range(len(points))]
+        return propose_batch(keys, clouds, config, size)
+    rows = list(range(len(points))) + [len(points) - 1] * max(0, (size or 0) - len(points))
+    clouds = surface_clouds_device(np.asarray(points)[rows], np.asarray(masks, bool)[rows], config)
+    return unstack(sample_batch(jnp.stack([keys[r] for r in rows]), clouds, config), len(points))
 
 
 def grasp_scores_batch(scorer, points: np.ndarray, outputs: list, parts: list, proposals: list[Proposals],

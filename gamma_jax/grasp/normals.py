@@ -6,10 +6,17 @@ outward normal of every visible point). Neighbours come from scipy's `cKDTree` o
 points, k = 16, the tree takes 45 ms (build + query) against 1240 ms for a brute-force JAX kNN (`x @ x.T` +
 `lax.top_k`) and 92 s for `lax.approx_min_k` (measured 2026-12, median of 5). The PCA itself is a batched numpy
 `eigh` over (N, 3, 3). kNN is scale-free, so metres and PartNet-Mobility units behave alike.
+`estimate_normals_device` is the same estimate as one jitted program for the accelerator: exact squared distances
+(differences, not the matmul expansion, which TF32 matmuls would spoil) in row chunks, `lax.top_k`, a batched
+float32 `eigh`; it serves batches of clouds (`grasp.batch.propose_clouds` with `ProposalConfig.device_normals`).
 """
 
 from __future__ import annotations
 
+import functools
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -59,3 +66,26 @@ def estimate_normals(points, k: int = 16, viewpoint=(0.0, 0.0, 0.0)) -> tuple[np
     total = np.maximum(eigenvalues.sum(axis=1), np.finfo(np.float64).tiny)
     variation = np.clip(eigenvalues[:, 0], 0.0, None) / total
     return normals.astype(points.dtype), variation.astype(points.dtype)
+
+
+@functools.partial(jax.jit, static_argnames=("k", "chunk"))
+def estimate_normals_device(points, valid, viewpoint, k: int = 16, chunk: int = 512):
+    """`estimate_normals` of a padded cloud on the device: `points` (N, 3) with N a multiple of `chunk`, `valid`
+    (N,) marking real points (padding is never a neighbour, and gets zero normals and variation), `viewpoint` (3,).
+    Needs at least `k` valid points (the caller checks: inside jit there is no error to raise)."""
+    far = jnp.where(valid, 0.0, jnp.inf)
+
+    def neighbours(rows):  # (chunk, 3) -> (chunk, k) indices of the nearest valid points
+        d2 = jnp.sum(jnp.square(rows[:, None, :] - points[None, :, :]), axis=-1) + far[None, :]
+        return jax.lax.top_k(-d2, k)[1]
+
+    index = jax.lax.map(neighbours, points.reshape(-1, chunk, 3)).reshape(-1, k)
+    local = points[index]
+    local = local - local.mean(axis=1, keepdims=True)
+    covariance = jnp.einsum("nki,nkj->nij", local, local) / k
+    eigenvalues, eigenvectors = jnp.linalg.eigh(covariance)
+    normals = eigenvectors[:, :, 0]
+    normals = jnp.where((jnp.sum(normals * (viewpoint - points), axis=1) < 0)[:, None], -normals, normals)
+    total = jnp.maximum(eigenvalues.sum(axis=1), jnp.finfo(points.dtype).tiny)
+    variation = jnp.clip(eigenvalues[:, 0], 0.0, None) / total
+    return jnp.where(valid[:, None], normals, 0.0), jnp.where(valid, variation, 0.0)

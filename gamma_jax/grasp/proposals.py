@@ -103,6 +103,9 @@ class ProposalConfig:
     push_support_points: int = 8
     seed_floor: float = 0.002  # seed weight of flat points (surface variation is ~0 on planes, up to 1/3)
     normal_neighbours: int = 16
+    # Batches of clouds (`grasp.batch.propose_clouds`) estimate their normals on the accelerator (brute-force kNN,
+    # `grasp.normals.estimate_normals_device`) instead of the host's cKDTree: the gpu preset. Slower on a CPU.
+    device_normals: bool = False
     point_bucket: int = 2048  # clouds are padded to a multiple of this (fewer compiled programs)
     chunk: int = 128  # poses tested together (memory: chunk x points)
 
@@ -173,7 +176,7 @@ class ProposalConfig:
     @classmethod
     def gpu(cls) -> "ProposalConfig":
         return cls(num_grasps=1024, grasp_candidates=32768, grasp_screened=4096, screen_points=4096, num_pushes=256,
-                   push_candidates=1024, chunk=1024)
+                   push_candidates=1024, chunk=1024, device_normals=True)
 
 
 @struct.dataclass

@@ -146,3 +146,26 @@ def test_a_batch_scores_its_grasps_as_one_by_one(cabinet_scene):
             scored += 1
             assert np.ptp(one.scores[np.asarray(one.proposals.valid)]) > 1e-4
     assert scored >= 1  # at least one pull trial reached its scores
+
+
+@pytest.mark.slow
+def test_the_gpu_preset_proposes_with_device_normals(cabinet_scene):
+    """`ManipBenchConfig.gpu()` estimates the proposals' normals on the device: the same parts and failures as the
+    host's normals, and a chosen contact on the chosen part."""
+    from gamma_jax.infer.predict import load_predictor
+
+    assert ManipBenchConfig.gpu().proposal.device_normals and not ManipBenchConfig.cpu().proposal.device_normals
+    predictor = load_predictor(None)
+    render = render_config(predictor.net_config.num_points)
+    drawn = draw_trials(cabinet_scene, "push-door,pull-door,pull-drawer", seed=5, first_key=10, stream_seed=0)
+    device_config = dataclasses.replace(CHEAP, proposal=dataclasses.replace(CHEAP.proposal, device_normals=True))
+    device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", device_config)
+    host = prepare_trials([(t, s, k, choice_stream(0, i, 0)) for i, (t, s, k, _) in enumerate(drawn)], cabinet_scene,
+                          predictor, None, render, "no-affordance", CHEAP)
+    for ours, theirs in zip(device, host):
+        assert ours.record["failure"] == theirs.record["failure"]
+        if not ours.record["failure"]:
+            np.testing.assert_array_equal(ours.part.point_indices, theirs.part.point_indices)
+            contact = int(np.asarray(ours.proposals.contact_index)[ours.index, 0])
+            assert contact in set(ours.part.point_indices.tolist())
+    assert sum(not d.record["failure"] for d in device) >= 1

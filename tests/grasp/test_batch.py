@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gamma_jax.grasp.affordance import grasp_scores
-from gamma_jax.grasp.batch import grasp_scores_batch, propose_batch, sample_batch, stack_clouds
+from gamma_jax.grasp.batch import grasp_scores_batch, propose_batch, propose_clouds, sample_batch, stack_clouds
 from gamma_jax.grasp.features import example_inputs
 from gamma_jax.grasp.proposals import ProposalError, sample, surface_cloud
 from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
@@ -92,3 +92,57 @@ def test_a_batch_of_trials_scores_what_each_trial_scores_alone(clouds):
     with pytest.raises(ValueError, match="3 clouds, 2 outputs"):
         grasp_scores_batch((config, params), np.stack(points), outputs[:2], parts, proposals, np.stack(ups), "level",
                            CONFIG)
+
+
+def test_device_normals_agree_with_the_host_estimate(clouds):
+    """The brute-force device kNN + float32 eigh gives the cKDTree + float64 normals and variation, padding zeroed."""
+    from gamma_jax.grasp.normals import estimate_normals, estimate_normals_device
+
+    points = np.asarray(clouds[0][0], np.float64)
+    host_normals, host_variation = estimate_normals(points, 16)
+    size = -(-len(points) // 512) * 512
+    padded = np.pad(points, ((0, size - len(points)), (0, 0)))
+    valid = np.arange(size) < len(points)
+    normals, variation = (np.asarray(a) for a in estimate_normals_device(
+        jax.numpy.asarray(padded, jax.numpy.float32), jax.numpy.asarray(valid), jax.numpy.zeros(3), k=16))
+    flat = host_variation < 0.01  # a normal means something away from edges and corners
+    cosine = np.sum(normals[:len(points)] * host_normals, axis=1)
+    assert flat.mean() > 0.5
+    assert np.quantile(cosine[flat], 0.01) > np.cos(np.radians(2.0))
+    assert np.mean(cosine > 0.0) > 0.995  # oriented toward the viewpoint, as the host orients them
+    np.testing.assert_allclose(variation[:len(points)], host_variation, atol=2e-3)
+    assert not normals[len(points):].any() and not variation[len(points):].any()
+
+
+def test_clouds_proposed_with_device_normals_match_the_host_path(clouds):
+    """`propose_clouds` with device normals: the same surface clouds as the host builds (normals within a few
+    degrees, the same masks and padding), proposals on the part, and errors named per cloud."""
+    from gamma_jax.grasp.batch import surface_clouds_device
+    from gamma_jax.grasp.normals import CloudError
+
+    size = min(len(points) for points, *_ in clouds)
+    points = np.stack([np.asarray(row[0][:size], np.float32) for row in clouds])
+    masks = np.stack([row[1][:size] for row in clouds])
+    device_config = dataclasses.replace(CONFIG, device_normals=True)
+    stacked = surface_clouds_device(points, masks, device_config)
+    for b in range(3):
+        host = surface_cloud(points[b], CONFIG, part=masks[b])
+        np.testing.assert_array_equal(np.asarray(stacked.valid[b]), np.asarray(host.valid))
+        np.testing.assert_array_equal(np.asarray(stacked.part[b]), np.asarray(host.part))
+        cosine = np.sum(np.asarray(stacked.normals[b]) * np.asarray(host.normals), axis=1)[np.asarray(host.valid)]
+        assert np.median(cosine) > 0.999
+    keys = [row[3] for row in clouds]
+    device = propose_clouds(keys, points, masks, device_config, size=4)
+    host = propose_clouds(keys, points, masks, CONFIG, size=4)
+    for b in range(3):
+        ours, theirs = np.asarray(device[b].valid), np.asarray(host[b].valid)
+        assert ours.sum() > 0 and abs(int(ours.sum()) - int(theirs.sum())) <= max(3, theirs.sum() // 5)
+        assert masks[b][np.asarray(device[b].contact_index)[ours, 0]].all()  # the seen contact is on the part
+    empty = masks.copy()
+    empty[1] = False
+    with pytest.raises(ProposalError, match="cloud 1: the part selects no points"):
+        surface_clouds_device(points, empty, device_config)
+    bad = points.copy()
+    bad[2, 5] = np.nan
+    with pytest.raises(CloudError, match="cloud 2 has 1 of"):
+        surface_clouds_device(bad, masks, device_config)
