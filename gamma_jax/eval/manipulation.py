@@ -54,8 +54,9 @@ class ManipBenchConfig:
 
     @classmethod
     def gpu(cls) -> "ManipBenchConfig":
-        """The same trials as `cpu` (the same refit since session 18), the proposals' normals on the device."""
-        return cls(proposal=dataclasses.replace(cls().proposal, device_normals=True), execute=ExecuteConfig.gpu())
+        """The same trials as `cpu` (the same refit since session 18), each object's proposals from one device
+        program, normals included (`ProposalConfig.device_batch`)."""
+        return cls(proposal=dataclasses.replace(cls().proposal, device_batch=True), execute=ExecuteConfig.gpu())
 
 
 def axis_error_deg(axis, true_axis) -> float:

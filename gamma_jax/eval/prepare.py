@@ -3,11 +3,12 @@ or push, for every drawn trial of one object as a batch.
 
 Each stage runs once for the whole batch where it batches: one renderer call (`data.generate.render_samples`, each
 trial's camera from its own key), one network call, one device clustering call with `InferConfig.clusterer` "jax",
-one sampler program for every trial's proposals (`grasp.batch.propose_clouds`) and one scorer program for every pull
-trial's grasps (`grasp.batch.grasp_scores_batch`); each batch is padded to `manip.batching.padded_size` rows, so
-that objects with different trial counts share a few compiled shapes. The host does the rest: the clustering (with
-the default clusterers), each trial's part choice, its surface normals (`grasp.normals`; on the device with
-`ProposalConfig.device_normals`, the gpu preset), the push prior and the choice. Trial for trial this is what
+one sampler program for every trial's proposals, normals included, with `ProposalConfig.device_batch` (the gpu
+preset; cloud by cloud with host normals otherwise, the CPU's faster way: `grasp.batch.propose_clouds`) and one
+scorer program for every pull trial's grasps (`grasp.batch.grasp_scores_batch`); each batch is padded to
+`manip.batching.padded_size` rows, so that objects with different trial counts share a few compiled shapes. The host
+does the rest: the clustering (with the default clusterers), each trial's part choice, the push prior and the
+choice. Trial for trial this is what
 preparing one trial alone gives (`prepare_trial_details` is a batch of one).
 """
 
@@ -165,8 +166,8 @@ def _choose_part(trial: _Trial, variant: str, config, infer_config, estimate) ->
 
 
 def _propose(staged: list[_Trial], config) -> None:
-    """Every pending trial's proposals on its part, from one sampler program (`grasp.batch.propose_clouds`: normals
-    per cloud on the host, or in one device program with `ProposalConfig.device_normals`)."""
+    """Every pending trial's proposals on its part (`grasp.batch.propose_clouds`: one device program for the batch
+    with `ProposalConfig.device_batch`, else cloud by cloud)."""
     pending, masks = [], []
     for trial in staged:
         if trial.done is not None:

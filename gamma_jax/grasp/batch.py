@@ -5,8 +5,8 @@ many trials at once, row for row what each cloud gives alone.
 host's surface clouds (normals and part masks checked per cloud, `proposals.surface_cloud`), pads the batch to a
 given size with copies of its last cloud (so that batches of different sizes share a few compiled shapes) and
 returns each cloud's Proposals; `propose_clouds` starts from the raw clouds and their part masks and, with
-`ProposalConfig.device_normals`, estimates every cloud's normals on the device too (`surface_clouds_device`), so that
-nothing of the batch but its checks runs on the host. `grasp_scores_batch` does the same for the affordance scorer: the local-geometry
+`ProposalConfig.device_batch`, estimates every cloud's normals on the device too (`surface_clouds_device`), so that
+nothing of the batch but its checks runs on the host (without it, it proposes cloud by cloud: the CPU's way). `grasp_scores_batch` does the same for the affordance scorer: the local-geometry
 feature of every trial's proposals in one vmapped call (`grasp.local.local_feature_batch`), then one scorer call
 over all of them. The manipulation benchmark prepares an object's trials with these (`eval.prepare`).
 """
@@ -104,16 +104,16 @@ def surface_clouds_device(points: np.ndarray, masks: np.ndarray, config: Proposa
 
 def propose_clouds(keys: list, points: np.ndarray, masks: np.ndarray, config: ProposalConfig = ProposalConfig(),
                    size: int | None = None) -> list[Proposals]:
-    """Proposals on the part `masks[b]` of each cloud `points[b]` ((B, N, 3), camera frame), from one sampler
-    program over the batch padded to `size`; normals from the host's cKDTree per cloud, or from one device program
-    with `config.device_normals`."""
+    """Proposals on the part `masks[b]` of each cloud `points[b]` ((B, N, 3), camera frame): with
+    `config.device_batch` one device program over the batch padded to `size` rows, normals included; otherwise
+    `proposals.propose` cloud by cloud (normals from the host's cKDTree). Row for row the same sampler."""
     if len(keys) != len(points):
         raise ProposalError(f"propose_clouds: {len(keys)} keys for {len(points)} clouds")
     if len(points) == 0:
         return []
-    if not config.device_normals:
-        clouds = [surface_cloud(points[b], config, part=np.asarray(masks[b], bool)) for b in range(len(points))]
-        return propose_batch(keys, clouds, config, size)
+    if not config.device_batch:
+        return [sample(keys[b], surface_cloud(points[b], config, part=np.asarray(masks[b], bool)), config)
+                for b in range(len(points))]
     rows = list(range(len(points))) + [len(points) - 1] * max(0, (size or 0) - len(points))
     clouds = surface_clouds_device(np.asarray(points)[rows], np.asarray(masks, bool)[rows], config)
     return unstack(sample_batch(jnp.stack([keys[r] for r in rows]), clouds, config), len(points))

@@ -8,7 +8,7 @@ points, k = 16, the tree takes 45 ms (build + query) against 1240 ms for a brute
 `eigh` over (N, 3, 3). kNN is scale-free, so metres and PartNet-Mobility units behave alike.
 `estimate_normals_device` is the same estimate as one jitted program for the accelerator: exact squared distances
 (differences, not the matmul expansion, which TF32 matmuls would spoil) in row chunks, `lax.top_k`, a batched
-float32 `eigh`; it serves batches of clouds (`grasp.batch.propose_clouds` with `ProposalConfig.device_normals`).
+float32 `eigh`; it serves batches of clouds (`grasp.batch.propose_clouds` with `ProposalConfig.device_batch`).
 """
 
 from __future__ import annotations

@@ -103,9 +103,12 @@ class ProposalConfig:
     push_support_points: int = 8
     seed_floor: float = 0.002  # seed weight of flat points (surface variation is ~0 on planes, up to 1/3)
     normal_neighbours: int = 16
-    # Batches of clouds (`grasp.batch.propose_clouds`) estimate their normals on the accelerator (brute-force kNN,
-    # `grasp.normals.estimate_normals_device`) instead of the host's cKDTree: the gpu preset. Slower on a CPU.
-    device_normals: bool = False
+    # How `grasp.batch.propose_clouds` proposes for a batch of clouds. True (the gpu preset): one device program
+    # for the whole batch, normals included (brute-force kNN, `grasp.normals.estimate_normals_device`), the batch
+    # padded to a few sizes. False: cloud by cloud, normals from the host's cKDTree. On the 2-core CPU that is the
+    # faster way: the vmapped sampler costs what the loop costs (50 against 53 ms a cloud of 7700 points, 20 clouds),
+    # and padding 20 trials to 24 adds a fifth (one-off timing, session 19).
+    device_batch: bool = False
     point_bucket: int = 2048  # clouds are padded to a multiple of this (fewer compiled programs)
     chunk: int = 128  # poses tested together (memory: chunk x points)
 
@@ -176,7 +179,7 @@ class ProposalConfig:
     @classmethod
     def gpu(cls) -> "ProposalConfig":
         return cls(num_grasps=1024, grasp_candidates=32768, grasp_screened=4096, screen_points=4096, num_pushes=256,
-                   push_candidates=1024, chunk=1024, device_normals=True)
+                   push_candidates=1024, chunk=1024, device_batch=True)
 
 
 @struct.dataclass

@@ -23,6 +23,7 @@ from gamma_jax.sim.scene import SceneError
 
 CHEAP = ManipBenchConfig(trials=1, proposal=ProposalConfig(num_grasps=32, grasp_candidates=256, grasp_screened=128,
                                                            num_pushes=16, push_candidates=64))
+CHEAP_DEVICE = dataclasses.replace(CHEAP, proposal=dataclasses.replace(CHEAP.proposal, device_batch=True))
 
 
 @pytest.fixture(scope="module")
@@ -72,16 +73,18 @@ def test_render_samples_names_a_key_count_mismatch_and_a_state_outside_the_limit
 
 
 @pytest.mark.slow
-def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene):
+@pytest.mark.parametrize("config", [CHEAP, CHEAP_DEVICE], ids=["host", "device-batch"])
+def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene, config):
+    """Host proposals (cloud by cloud) and the device batch (one program, padded from 3 trials to 4) alike."""
     from gamma_jax.infer.predict import load_predictor
 
     predictor = load_predictor(None)
     render = render_config(predictor.net_config.num_points)
     drawn = draw_trials(cabinet_scene, "push-door,push-drawer,pull-drawer", seed=5, first_key=10, stream_seed=0)
-    batch = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP)
+    batch = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", config)
     assert len(batch) == len(drawn)
     for t, (task, setup, key, _) in enumerate(drawn):
-        one = prepare_trial_details(task, setup, cabinet_scene, predictor, None, render, key, "no-affordance", CHEAP,
+        one = prepare_trial_details(task, setup, cabinet_scene, predictor, None, render, key, "no-affordance", config,
                                     choice_stream(0, t, 0))
         np.testing.assert_allclose(batch[t].arrays["points"], one.arrays["points"], atol=1e-5)
         assert batch[t].record["failure"] == one.record["failure"], task.name
@@ -149,17 +152,16 @@ def test_a_batch_scores_its_grasps_as_one_by_one(cabinet_scene):
 
 
 @pytest.mark.slow
-def test_the_gpu_preset_proposes_with_device_normals(cabinet_scene):
+def test_the_gpu_preset_proposes_in_one_device_program(cabinet_scene):
     """`ManipBenchConfig.gpu()` estimates the proposals' normals on the device: the same parts and failures as the
     host's normals, and a chosen contact on the chosen part."""
     from gamma_jax.infer.predict import load_predictor
 
-    assert ManipBenchConfig.gpu().proposal.device_normals and not ManipBenchConfig.cpu().proposal.device_normals
+    assert ManipBenchConfig.gpu().proposal.device_batch and not ManipBenchConfig.cpu().proposal.device_batch
     predictor = load_predictor(None)
     render = render_config(predictor.net_config.num_points)
     drawn = draw_trials(cabinet_scene, "push-door,pull-door,pull-drawer", seed=5, first_key=10, stream_seed=0)
-    device_config = dataclasses.replace(CHEAP, proposal=dataclasses.replace(CHEAP.proposal, device_normals=True))
-    device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", device_config)
+    device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP_DEVICE)
     host = prepare_trials([(t, s, k, choice_stream(0, i, 0)) for i, (t, s, k, _) in enumerate(drawn)], cabinet_scene,
                           predictor, None, render, "no-affordance", CHEAP)
     for ours, theirs in zip(device, host):

@@ -114,7 +114,7 @@ def test_device_normals_agree_with_the_host_estimate(clouds):
     assert not normals[len(points):].any() and not variation[len(points):].any()
 
 
-def test_clouds_proposed_with_device_normals_match_the_host_path(clouds):
+def test_a_device_batch_of_clouds_matches_the_host_path(clouds):
     """`propose_clouds` with device normals: the same surface clouds as the host builds (normals within a few
     degrees, the same masks and padding), proposals on the part, and errors named per cloud."""
     from gamma_jax.grasp.batch import surface_clouds_device
@@ -123,7 +123,7 @@ def test_clouds_proposed_with_device_normals_match_the_host_path(clouds):
     size = min(len(points) for points, *_ in clouds)
     points = np.stack([np.asarray(row[0][:size], np.float32) for row in clouds])
     masks = np.stack([row[1][:size] for row in clouds])
-    device_config = dataclasses.replace(CONFIG, device_normals=True)
+    device_config = dataclasses.replace(CONFIG, device_batch=True)
     stacked = surface_clouds_device(points, masks, device_config)
     for b in range(3):
         host = surface_cloud(points[b], CONFIG, part=masks[b])
