@@ -22,8 +22,8 @@ import jax
 import numpy as np
 
 from gamma_jax import kinematics
-from gamma_jax.eval.prepare import (PreparedTrial, approaches_from_behind, prepare_trial,  # noqa: F401 (the API)
-                                    prepare_trial_details, prepare_trials)
+from gamma_jax.eval.prepare import (PreparedTrial, approaches_from_behind, prepare_groups,  # noqa: F401 (the API)
+                                    prepare_trial, prepare_trial_details, prepare_trials)
 from gamma_jax.grasp.proposals import ProposalConfig
 from gamma_jax.manip.batching import run_alone
 from gamma_jax.manip.execute import ExecuteConfig, execute_steps
@@ -85,22 +85,26 @@ def run_object(gscene: GripperScene, engine, predictor, scorer, render_config, t
 
 def run_objects(objects, predictor, scorer, render_config, tasks, variant: str, config: ManipBenchConfig,
                 infer_config=None) -> list[dict]:
-    """`run_object` for several objects, their executions stepped together so that each segment's refits of
-    every object's trials run as one batch (`manip.batching.run_together`). `objects`: (gscene, engine, seed,
-    diagonal, category) tuples. Each object's "execute_s" is the group's shared execution time."""
+    """`run_object` for several objects: their trials prepared together (`eval.prepare.prepare_groups`: one network
+    call, one sampler and one scorer program for the group) and their executions stepped together, so that each
+    segment's refits of every object's trials run as one batch (`manip.batching.run_together`). `objects`: (gscene,
+    engine, seed, diagonal, category) tuples. Each object's "prepare_s" is its share of the group's preparation, its
+    "execute_s" the group's shared execution time."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}: expected one of {VARIANTS}")
     from gamma_jax.manip.batching import run_together
 
+    group_start = time.perf_counter()
+    draws = [_draw_trials(gscene, tasks, config, seed, diagonal) for gscene, _, seed, diagonal, _ in objects]
+    details = prepare_groups([(drawn, item[0]) for (drawn, _), item in zip(draws, objects)], predictor, scorer,
+                             render_config, variant, config, infer_config)
+    prepare_s = (time.perf_counter() - group_start) / len(objects)  # each object's share of the group's
     staged = []
-    for gscene, engine, seed, diagonal, category in objects:
-        object_start = time.perf_counter()
-        drawn, absent = _draw_trials(gscene, tasks, config, seed, diagonal)
-        details = prepare_trials(drawn, gscene, predictor, scorer, render_config, variant, config, infer_config)
-        prepared = [(setup, done.record) for (_, setup, _, _), done in zip(drawn, details)]
+    for (gscene, engine, _, _, _), (drawn, absent), done in zip(objects, draws, details):
+        prepared = [(setup, trial.record) for (_, setup, _, _), trial in zip(drawn, done)]
         runnable = [(s, r) for s, r in prepared if not r["failure"]]
         steps = _execution_steps(gscene, engine, runnable, variant, config) if runnable else None
-        staged.append((prepared, runnable, steps, absent, time.perf_counter() - object_start))
+        staged.append((prepared, runnable, steps, absent, prepare_s))
     prepared_at = time.perf_counter()
     running = [i for i, stage in enumerate(staged) if stage[2] is not None]
     executions = dict(zip(running, run_together([staged[i][2] for i in running], config.execute.refit)))

@@ -54,6 +54,7 @@ class _Trial:
     rng: np.random.Generator
     arrays: dict
     outputs: object
+    gscene: GripperScene
     record: dict = dataclasses.field(default_factory=dict)
     estimate: object = None
     part: object = None
@@ -98,19 +99,53 @@ def prepare_trials(trials, gscene: GripperScene, predictor, scorer, render_confi
                    infer_config=None, stage_fn=None) -> list[PreparedTrial]:
     """`prepare_trial_details` for many drawn trials of one object, each stage batched (module docstring):
     `trials` holds (task, setup, key, rng) tuples; `stage_fn` is called once as each stage begins."""
+    return prepare_groups([(trials, gscene)], predictor, scorer, render_config, variant, config, infer_config,
+                          stage_fn)[0]
+
+
+def prepare_groups(groups, predictor, scorer, render_config, variant: str, config, infer_config=None,
+                   stage_fn=None) -> list[list[PreparedTrial]]:
+    """`prepare_trials` for several objects at once: `groups` holds (trials, gscene) pairs. Each object's clouds are
+    rendered in one call of its own scene; from the network on, every stage runs once over all the objects' trials
+    (their clouds have the render's point count), so that a group of objects costs one network call, one sampler
+    program and one scorer program. Returns each object's PreparedTrials, in order."""
     from gamma_jax.data.generate import render_samples, view_keys
 
-    if not trials:
-        return []
     stage = stage_fn or (lambda name: None)
     stage("render")
-    keys = jax.numpy.concatenate([view_keys(key, 1) for _, _, key, _ in trials])
-    rendered = render_samples(gscene.scene, keys, np.stack([setup.object_qpos for _, setup, _, _ in trials]),
-                              render_config)
+    staged, sizes = [], []
+    for trials, gscene in groups:
+        sizes.append(len(trials))
+        if not trials:
+            continue
+        keys = jax.numpy.concatenate([view_keys(key, 1) for _, _, key, _ in trials])
+        rendered = render_samples(gscene.scene, keys, np.stack([setup.object_qpos for _, setup, _, _ in trials]),
+                                  render_config)
+        staged += [_Trial(task, setup, key, rng, {name: value[i:i + 1] for name, value in rendered.items()}, None,
+                          gscene) for i, (task, setup, key, rng) in enumerate(trials)]
     stage("estimate")
-    count, size = len(trials), padded_size(len(trials))
-    points = np.asarray(rendered["points"], np.float32)
-    ups = np.asarray(rendered["camera_rotation"], np.float64)[:, 2]
+    if staged:
+        _estimate(staged, predictor, infer_config, variant, config)
+    stage("proposals")
+    _propose(staged, config)
+    stage("scores")
+    _score(staged, scorer, predictor.net_config.input_frame, variant, config)
+    for trial in staged:
+        if trial.done is None:
+            _choose_proposal(trial, config)
+    done, first = [], 0
+    for size in sizes:
+        done.append([trial.done for trial in staged[first:first + size]])
+        first += size
+    return done
+
+
+def _estimate(staged: list[_Trial], predictor, infer_config, variant: str, config) -> None:
+    """The network on every trial's cloud in one call (padded to `padded_size`), the clustering (one device call with
+    the "jax" clusterer), and each trial's part."""
+    count, size = len(staged), padded_size(len(staged))
+    points = np.stack([trial.points for trial in staged])
+    ups = np.stack([np.asarray(trial.arrays["camera_rotation"][0], np.float64)[2] for trial in staged])
     pad = lambda x: np.concatenate([x, np.repeat(x[-1:], size - count, axis=0)])  # noqa: E731
     outputs = predictor(pad(points), up=pad(ups))
     estimates = [None] * count
@@ -118,19 +153,9 @@ def prepare_trials(trials, gscene: GripperScene, predictor, scorer, render_confi
         from gamma_jax.infer import estimate_batch
 
         estimates = estimate_batch(pad(points), outputs, config=infer_config)[:count]
-    staged = [_Trial(task, setup, key, rng, {name: value[i:i + 1] for name, value in rendered.items()},
-                     jax.tree.map(lambda value, i=i: value[i], outputs))
-              for i, (task, setup, key, rng) in enumerate(trials)]
-    for trial, estimate in zip(staged, estimates):
+    for i, (trial, estimate) in enumerate(zip(staged, estimates)):
+        trial.outputs = jax.tree.map(lambda value, i=i: value[i], outputs)
         _choose_part(trial, variant, config, infer_config, estimate)
-    stage("proposals")
-    _propose(staged, config)
-    stage("scores")
-    _score(staged, scorer, predictor.net_config.input_frame, variant, config)
-    for trial in staged:
-        if trial.done is None:
-            _choose_proposal(trial, gscene, config)
-    return [trial.done for trial in staged]
 
 
 def _choose_part(trial: _Trial, variant: str, config, infer_config, estimate) -> None:
@@ -216,7 +241,7 @@ def approaches_from_behind(rotation, position, camera_position) -> bool:
     return float(approach @ (np.asarray(camera_position, np.float64) - np.asarray(position, np.float64))) > 0.0
 
 
-def _choose_proposal(trial: _Trial, gscene: GripperScene, config) -> None:
+def _choose_proposal(trial: _Trial, config) -> None:
     """The best valid proposal of the task's kind (a random one without scores), as the hand pose `execute` takes."""
     task, part, proposals, scores = trial.task, trial.part, trial.proposals, trial.scores
     kind = ProposalKind.GRASP if task.needs_grasp else ProposalKind.PUSH
@@ -232,7 +257,7 @@ def _choose_proposal(trial: _Trial, gscene: GripperScene, config) -> None:
     rotation = rotation_wc @ np.asarray(chosen.rotation[0], np.float64)
     if task.needs_grasp:
         tip = to_world(rotation_wc, position_w, point=np.asarray(chosen.fingertip[0]))
-        position = tip - tip_offset(gscene) * rotation[:, 2]
+        position = tip - tip_offset(trial.gscene) * rotation[:, 2]
     else:
         position = to_world(rotation_wc, position_w, point=np.asarray(chosen.position[0]))
     goal = task.direction * trial.setup.delta

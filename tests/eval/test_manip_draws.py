@@ -25,17 +25,18 @@ def _scene():
 def test_every_variant_draws_the_same_trials(monkeypatch):
     seen: dict[str, list] = {}
 
-    def fake_prepare(trials, gscene, predictor, scorer, render_config, variant, config, infer):
-        prepared = []
+    def fake_prepare(groups, predictor, scorer, render_config, variant, config, infer):
+        assert len(groups) == 1
+        trials, prepared = groups[0][0], []
         for task, setup, key, rng in trials:
             if variant == "no-affordance":
                 rng.integers(0, 100, size=7)  # a random proposal among seven: consumes the stream it is given
             seen.setdefault(variant, []).append((task.name, setup.part, setup.delta, setup.start,
                                                  int(rng.integers(1 << 30))))
             prepared.append(PreparedTrial({"failure": "not executed in this test", "part": setup.part}))
-        return prepared
+        return [prepared]
 
-    monkeypatch.setattr(manipulation, "prepare_trials", fake_prepare)
+    monkeypatch.setattr(manipulation, "prepare_groups", fake_prepare)
     tasks = parse_tasks("push-door,pull-door,push-drawer,pull-drawer")
     config = ManipBenchConfig.cpu()
     for variant in VARIANTS:

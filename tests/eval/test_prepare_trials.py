@@ -171,3 +171,40 @@ def test_the_gpu_preset_proposes_in_one_device_program(cabinet_scene):
             contact = int(np.asarray(ours.proposals.contact_index)[ours.index, 0])
             assert contact in set(ours.part.point_indices.tolist())
     assert sum(not d.record["failure"] for d in device) >= 1
+
+
+@pytest.mark.slow
+def test_a_group_of_objects_is_prepared_as_each_object_alone(cabinet_scene):
+    """`prepare_groups`: two objects' trials through one network call, one sampler (device batch) and one scorer
+    program give each object what `prepare_trials` gives it alone."""
+    from gamma_jax.grasp.features import example_inputs
+    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
+    from gamma_jax.infer.predict import load_predictor
+    from gamma_jax.eval.prepare import prepare_groups
+
+    predictor = load_predictor(None)
+    net = predictor.net_config
+    config = ScorerConfig.cpu()
+    scorer = (config, init_scorer(config, example_inputs(net.sa_levels[-1].out_features, net.head_width),
+                                  jax.random.key(2)))
+    render = render_config(net.num_points)
+    with tempfile.TemporaryDirectory() as work:
+        microwave = build_gripper_scene(convert(generate("microwave", 1), Path(work) / "m").xml_path,
+                                        GripperConfig.cpu())
+        groups = [(draw_trials(cabinet_scene, "pull-door,push-drawer", seed=3, first_key=40, stream_seed=3),
+                   cabinet_scene),
+                  (draw_trials(microwave, "pull-door,push-door", seed=4, first_key=50, stream_seed=4), microwave)]
+        together = prepare_groups(groups, predictor, scorer, render, "full", CHEAP_DEVICE)
+        assert [len(rows) for rows in together] == [2, 2]
+        prepared = 0
+        for (drawn, gscene), rows in zip(groups, together):
+            fresh = [(t, s, k, choice_stream(0, 0, 0)) for t, s, k, _ in drawn]  # "full" draws nothing from these
+            alone = prepare_trials(fresh, gscene, predictor, scorer, render, "full", CHEAP_DEVICE)
+            for ours, theirs in zip(rows, alone):
+                assert ours.record["failure"] == theirs.record["failure"]
+                if not theirs.record["failure"]:
+                    prepared += 1
+                    assert ours.index == theirs.index
+                    np.testing.assert_allclose(ours.scores, theirs.scores, atol=1e-5)
+                    np.testing.assert_allclose(ours.record["position"], theirs.record["position"], atol=1e-4)
+        assert prepared >= 2
