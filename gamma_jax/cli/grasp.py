@@ -204,7 +204,8 @@ def register_eval(eval_sub) -> None:
     manip.add_argument("--deadline", type=float, default=None,
                        help="seconds: start no new object after this (the record says how many ran)")
     manip.add_argument("--object-batch", type=int, default=1,
-                       help="objects executed together, each segment's refits of all their trials in one batch")
+                       help="objects prepared together (one network, sampler and scorer call) and executed together, "
+                            "each segment's refits of all their trials in one batch")
     manip.set_defaults(func=eval_manipulation)
 
     table2 = eval_sub.add_parser("table2", help="Table II from `eval manipulation` records -> table2.md/.json/.png")
