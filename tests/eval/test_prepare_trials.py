@@ -37,6 +37,18 @@ def render_config(points=2048):
     return dataclasses.replace(configs.get("render", "cpu"), num_points=points)
 
 
+def predictor_and_fresh_scorer(seed: int):
+    """The default predictor and an untrained scorer for its features (its scores differ from grasp to grasp)."""
+    from gamma_jax.grasp.features import example_inputs
+    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
+    from gamma_jax.infer.predict import load_predictor
+
+    predictor = load_predictor(None)
+    net, config = predictor.net_config, ScorerConfig.cpu()
+    example = example_inputs(net.sa_levels[-1].out_features, net.head_width)
+    return predictor, (config, init_scorer(config, example, jax.random.key(seed)))
+
+
 def draw_trials(gscene, tasks: str, seed: int, first_key: int, stream_seed: int) -> list:
     """One drawn trial a task on the scene: (task, setup, key, choice stream) tuples, as `run_object` draws them."""
     scene, model = gscene.scene, gscene.model
@@ -124,16 +136,8 @@ def test_device_clustering_of_the_batch_chooses_what_the_host_chooses(cabinet_sc
 def test_a_batch_scores_its_grasps_as_one_by_one(cabinet_scene):
     """The full variant: every pull trial's grasps scored in one scorer program (a fresh scorer: its scores differ
     from grasp to grasp) give each trial the scores and the grasp that scoring it alone gives."""
-    from gamma_jax.grasp.features import example_inputs
-    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
-    from gamma_jax.infer.predict import load_predictor
-
-    predictor = load_predictor(None)
-    net = predictor.net_config
-    config = ScorerConfig.cpu()
-    scorer = (config, init_scorer(config, example_inputs(net.sa_levels[-1].out_features, net.head_width),
-                                  jax.random.key(1)))
-    render = render_config(net.num_points)
+    predictor, scorer = predictor_and_fresh_scorer(seed=1)
+    render = render_config(predictor.net_config.num_points)
     drawn = draw_trials(cabinet_scene, "pull-door,pull-drawer,push-door", seed=5, first_key=30, stream_seed=2)
     batch = prepare_trials(drawn, cabinet_scene, predictor, scorer, render, "full", CHEAP)
     scored = 0
@@ -177,17 +181,10 @@ def test_the_gpu_preset_proposes_in_one_device_program(cabinet_scene):
 def test_a_group_of_objects_is_prepared_as_each_object_alone(cabinet_scene):
     """`prepare_groups`: two objects' trials through one network call, one sampler (device batch) and one scorer
     program give each object what `prepare_trials` gives it alone."""
-    from gamma_jax.grasp.features import example_inputs
-    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
-    from gamma_jax.infer.predict import load_predictor
     from gamma_jax.eval.prepare import prepare_groups
 
-    predictor = load_predictor(None)
-    net = predictor.net_config
-    config = ScorerConfig.cpu()
-    scorer = (config, init_scorer(config, example_inputs(net.sa_levels[-1].out_features, net.head_width),
-                                  jax.random.key(2)))
-    render = render_config(net.num_points)
+    predictor, scorer = predictor_and_fresh_scorer(seed=2)
+    render = render_config(predictor.net_config.num_points)
     with tempfile.TemporaryDirectory() as work:
         microwave = build_gripper_scene(convert(generate("microwave", 1), Path(work) / "m").xml_path,
                                         GripperConfig.cpu())
