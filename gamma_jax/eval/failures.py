@@ -15,7 +15,9 @@ Classes, in the order they are tested (a trial gets the first that applies):
 part moved it by more than the tolerance before the first segment. `on_other_part` (a flag, for records that hold
 `contact_part`, written from 2026-12-17 on): the chosen contact's cloud point belongs to another part or the body,
 not the target: the estimated part that was manipulated had taken in a neighbour (a segmentation failure, even when
-the class says `no motion`).
+the class says `no motion`). `wrong_estimate` (a flag, for executed trials that failed): the first estimate the
+hand acted on had the wrong joint type or an axis more than `WRONG_AXIS_DEG` off, and the refit did not recover it
+(the part barely moves along a wrong arc, which leaves the refit little to fit): the failure began in modeling.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from collections import Counter
 from gamma_jax.manip.tasks import SUCCESS_TOLERANCE, TASKS
 
 MIN_OPENING = 1e-3  # m, as the grasp labels' `TrialConfig.min_opening`
+WRONG_AXIS_DEG = 45.0
 CLASSES = ("success", "perception", "lost grip", "wrong way", "no motion", "overshoot", "undershoot")
 
 
@@ -70,8 +73,20 @@ def on_other_part(record: dict) -> bool:
     return int(record["contact_part"]) != int(record["part"])
 
 
+def wrong_estimate(record: dict) -> bool:
+    """Whether an executed trial failed from a first estimate of the wrong type or an axis more than `WRONG_AXIS_DEG`
+    off (False for successes, trials that never ran, and records without the fields)."""
+    if record.get("success") or record.get("failure") or record.get("joint_type") is None:
+        return False
+    task = TASKS.get(record.get("task"))
+    if task is not None and int(record["joint_type"]) != int(task.joint_type):
+        return True
+    return record.get("axis_err_before") is not None and float(record["axis_err_before"]) > WRONG_AXIS_DEG
+
+
 def failure_table(trials: list[dict]) -> dict:
-    """{task: {class: count, ..., "n": trials, "contact_moved": count, "other_part": count}} over the records."""
+    """{task: {class: count, ..., "n": trials, "contact_moved": count, "other_part": count, "wrong_estimate":
+    count}} over the records."""
     table: dict[str, Counter] = {}
     for record in trials:
         counts = table.setdefault(record["task"], Counter())
@@ -79,18 +94,21 @@ def failure_table(trials: list[dict]) -> dict:
         counts["n"] += 1
         counts["contact_moved"] += int(contact_moved(record))
         counts["other_part"] += int(on_other_part(record))
-    return {task: {name: int(counts.get(name, 0)) for name in (*CLASSES, "n", "contact_moved", "other_part")}
+        counts["wrong_estimate"] += int(wrong_estimate(record))
+    return {task: {name: int(counts.get(name, 0)) for name in (*CLASSES, "n", "contact_moved", "other_part",
+                                                              "wrong_estimate")}
             for task, counts in table.items()}
 
 
 def markdown(tables: dict[str, dict]) -> list[str]:
     """Rows of one markdown table: a row per (record name, task), a column per class."""
-    lines = ["| record | task | trials | " + " | ".join(CLASSES) + " | moved at contact | contact on another part |",
-             "|---|---|---|" + "---|" * len(CLASSES) + "---|---|"]
+    lines = ["| record | task | trials | " + " | ".join(CLASSES) + " | moved at contact | contact on another part | "
+             f"failed from a wrong first estimate (type, or axis > {WRONG_AXIS_DEG:.0f} deg) |",
+             "|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|"]
     for name, table in tables.items():
         for task in TASKS:
             if task in table:
                 row = table[task]
                 lines.append(f"| {name} | {task} | {row['n']} | " + " | ".join(str(row[c]) for c in CLASSES)
-                             + f" | {row['contact_moved']} | {row['other_part']} |")
+                             + f" | {row['contact_moved']} | {row['other_part']} | {row['wrong_estimate']} |")
     return lines

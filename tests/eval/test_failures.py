@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from gamma_jax.eval.failures import CLASSES, classify_trial, contact_moved, failure_table, markdown, on_other_part
+from gamma_jax.eval.failures import (CLASSES, classify_trial, contact_moved, failure_table, markdown, on_other_part,
+                                    wrong_estimate)
 
 DELTA = math.radians(40.0)
 
@@ -58,5 +59,19 @@ def test_table_counts_and_markdown():
     assert not on_other_part({"part": 0, "contact_part": 1, "failure": "no valid proposal"})  # never ran
     assert table["push-door"]["overshoot"] == 1 and sum(table["push-door"][c] for c in CLASSES) == 1
     lines = markdown({"full": table})
-    assert lines[0].count("|") == len(CLASSES) + 6 and len(lines) == 4  # header, rule, pull-door, push-door
+    assert lines[0].count("|") == len(CLASSES) + 7 and len(lines) == 4  # header, rule, pull-door, push-door
     assert lines[2].startswith("| full | push-door | 1 |")  # tasks in the protocol's order
+
+
+def test_a_failure_from_a_wrong_first_estimate_is_flagged():
+    door = dict(joint_type=1, axis_err_before=86.0)
+    assert wrong_estimate(_trial("pull-door", 0.8, 0.8, **door))  # a side hinge read as a bottom hinge
+    assert not wrong_estimate(_trial("pull-door", 0.8, 0.8 + DELTA, **door))  # it succeeded all the same
+    assert not wrong_estimate(_trial("pull-door", 0.8, 0.8, joint_type=1, axis_err_before=12.0))
+    assert wrong_estimate(_trial("pull-drawer", 0.1, 0.1, joint_type=1, axis_err_before=3.0))  # read as a door
+    assert not wrong_estimate({"task": "pull-door", "success": False, "failure": "no valid proposal",
+                               "joint_type": 2})  # never ran
+    assert not wrong_estimate(_trial("pull-door", 0.8, 0.8))  # an older record without the estimate
+    table = failure_table([_trial("pull-door", 0.8, 0.8, **door), _trial("pull-door", 0.8, 0.8 + DELTA, **door)])
+    assert table["pull-door"]["wrong_estimate"] == 1
+    assert markdown({"full": table})[2].endswith("| 1 |")
