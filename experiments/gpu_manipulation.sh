@@ -7,7 +7,8 @@
 # polytope caster on the GPU); INFER the clustering preset (default: the host's HDBSCAN split, as the CPU records; gpu:
 # each object's batch of clouds clustered in one device call, the DBSCAN-made split); OBJECT_BATCH objects a process
 # executed together, their refits batched (default 1); MANIP the benchmark preset (cpu, as the CPU records; gpu: the
-# same trials and refit, the proposals' normals estimated on the device, session 19); VARIANTS and SPLITS narrow the run.
+# same trials and refit, the proposals' normals estimated on the device, session 19); ENGINE the rollout engine
+# (native: mujoco.rollout on the process's cores; mjx: the GPU, in chunks of ManipBenchConfig.mjx_chunk steps); VARIANTS and SPLITS narrow the run.
 # The records land under the repo-relative RESULTS (experiments/results/manipulation_gpu), so that they name
 # repo-relative paths, and are tarred into $OUT/results.tar on exit (the device returns at most 8 files).
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> LIMIT=20 TRIALS=5 DEADLINE=420 bash experiments/gpu_manipulation.sh
@@ -27,7 +28,7 @@ for split in ${SPLITS:-unseen-instances unseen-categories}; do
     cores="$(( k * PER ))-$(( k * PER + PER - 1 ))"
     name="manip_${split//-/_}_$variant"
     taskset -c "$cores" python3 -m gamma_jax.cli eval manipulation --split "$split" --variant "$variant" \
-      --limit "${LIMIT:-20}" --trials "${TRIALS:-5}" --render "${RENDER:-cpu}" --infer "${INFER:-default}" --object-batch "${OBJECT_BATCH:-1}" --config "${MANIP:-cpu}" --deadline "${DEADLINE:-420}" --out "$RESULTS/$name.json" \
+      --limit "${LIMIT:-20}" --trials "${TRIALS:-5}" --render "${RENDER:-cpu}" --infer "${INFER:-default}" --object-batch "${OBJECT_BATCH:-1}" --config "${MANIP:-cpu}" --engine "${ENGINE:-native}" --deadline "${DEADLINE:-420}" --out "$RESULTS/$name.json" \
       > "$RESULTS/$name.log" 2>&1 &
     k=$(( k + 1 ))
   done

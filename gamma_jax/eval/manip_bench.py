@@ -55,7 +55,8 @@ def run_manipulation_benchmark(objects, predictor, scorer, render_config, tasks,
                     name, category, obj = objects[index]
                     result = convert(obj, Path(work) / f"{index:04d}", cache_dir=cache_dir)
                     gscene = build_gripper_scene(result.xml_path, gripper)
-                    engines.append(make_rollout(gscene, engine_name))
+                    options = {"chunk": config.mjx_chunk} if engine_name == "mjx" else {}
+                    engines.append(make_rollout(gscene, engine_name, **options))
                     group.append((name, (gscene, engines[-1], seed + index, 2 * gscene.scene.radius, category)))
                 outs = run_objects([item for _, item in group], predictor, scorer, render_config, tasks, variant,
                                    config, infer_config)

@@ -43,10 +43,17 @@ class ManipBenchConfig:
     proposal: ProposalConfig = ProposalConfig(num_grasps=128, grasp_candidates=1024, num_pushes=64,
                                               push_candidates=256)
     execute: ExecuteConfig = ExecuteConfig()
+    # `--engine mjx`: every rollout in chunks of this many control steps (`sim.engine_mjx.MjxRollout`), so that
+    # segments of any length share one compiled program a batch size (each length its own: ~70-90 s on an H100);
+    # a segment's last chunk holds its last target (at most 0.48 s more at 50 Hz). The native engine ignores it.
+    mjx_chunk: int = 25
 
     def __post_init__(self):
         if not 0.0 <= self.push_lead_weight <= 1.0:
             raise ValueError(f"ManipBenchConfig.push_lead_weight must lie in [0, 1], got {self.push_lead_weight!r}")
+        if not (isinstance(self.mjx_chunk, int) and self.mjx_chunk >= 1):
+            raise ValueError(f"ManipBenchConfig.mjx_chunk must be a positive number of control steps, "
+                             f"got {self.mjx_chunk!r}")
 
     @classmethod
     def cpu(cls) -> "ManipBenchConfig":

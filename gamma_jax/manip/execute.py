@@ -265,7 +265,7 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
     touch_step = _touch_steps(np.asarray(traj.touch), guard)
     values = [np.asarray(traj.part_values)[rows, :, part]]
     opening_after_contact = np.asarray(traj.opening)[:, -1]
-    control_steps = contact.shape[1]
+    control_steps = np.asarray(traj.part_values).shape[1]  # what ran: a chunked MJX engine rounds T up
     offset = np.where(push, tip_offset(gscene) - depth, 0.0)  # TCP -> grasp point along the approach
 
     def grasp_point(tcp_pos, quat):
@@ -311,7 +311,7 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
         traj = engine(qpos, qvel, np.asarray(ctrl))
         qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
         opening = np.asarray(traj.opening)[:, -1]
-        control_steps += steps
+        control_steps += np.asarray(traj.part_values).shape[1]
         values.append(np.asarray(traj.part_values)[rows, :, part])
         index = _sample_indices(steps, config.horizon)
         seg_points = grasp_point(np.asarray(traj.grasp_pos)[:, index], np.asarray(traj.grasp_quat)[:, index])

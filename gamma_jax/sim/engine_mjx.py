@@ -65,6 +65,17 @@ class MjxEnv:
     def rollout(self, state: State, controls: jax.Array, guard=jnp.inf) -> tuple[State, Observation]:
         """Scan `step` over (T, 7) controls: the final State and (T, ...) observations. `guard`: the touch force
         (N) after which the hand holds where it is (inf: open loop; see `rollout.py`)."""
+        (final, _, _), obs = self.rollout_carry(self.start_carry(state, controls.dtype), controls, guard)
+        return final, obs
+
+    @staticmethod
+    def start_carry(state: State, dtype=jnp.float32) -> tuple:
+        """The scan's carry at the start of a rollout: (State, touched yet, the hand pose a guard holds)."""
+        return state, jnp.zeros((), bool), jnp.zeros(6, dtype)
+
+    def rollout_carry(self, carry: tuple, controls: jax.Array, guard=jnp.inf) -> tuple[tuple, Observation]:
+        """`rollout` from a carry (`start_carry`) to the next carry: consecutive chunks of a horizon chain into
+        exactly the rollout of the whole."""
         hand = jnp.asarray(self.gscene.hand_qpos[:6])
 
         def body(carry, action):
@@ -74,9 +85,7 @@ class MjxEnv:
             hold = jnp.where(touched, hold, nxt.data.qpos[hand].astype(hold.dtype))
             return (nxt, touched | (nxt.obs.touch > guard), hold), nxt.obs
 
-        start = (state, jnp.zeros((), bool), jnp.zeros(6, controls.dtype))
-        (final, _, _), obs = jax.lax.scan(body, start, controls)
-        return final, obs
+        return jax.lax.scan(body, carry, controls)
 
 
 class MjxRollout:
@@ -84,21 +93,40 @@ class MjxRollout:
 
     The mjx.Model goes in as a jit argument, not a closure constant: its arrays are traced rather than folded into
     the program, and one compiled program serves any model of the same layout (e.g. other masses or frictions).
-    Each batch size and horizon T is its own compile."""
+    Each batch size and horizon T is its own compile (~70-90 s for a hand and a cabinet on an H100). With `chunk`
+    C, a horizon runs as ceil(T / C) calls of one compiled C-step program that carry the whole state (the guard's
+    too), so every T shares one compile per batch size: what the manipulation benchmark needs, whose segments all
+    differ in length. The last chunk then holds the last control for the T mod C padding steps, and the Trajectory
+    has those steps too (T rounded up to a multiple of C)."""
 
-    def __init__(self, gscene: GripperScene, seed: int = 0):
+    def __init__(self, gscene: GripperScene, seed: int = 0, chunk: int | None = None):
+        if chunk is not None and (not isinstance(chunk, int) or chunk < 1):
+            raise ValueError(f"MjxRollout chunk must be None or a positive number of control steps, got {chunk!r}")
         self.gscene = gscene
         self.env = MjxEnv(gscene)
         self.key = jax.random.key(seed)
+        self.chunk = chunk
         self._trials = jax.jit(functools.partial(_trials, gscene))
+        self._start = jax.jit(functools.partial(_start, gscene))
+        self._chunk = jax.jit(functools.partial(_chunk, gscene))
 
     def __call__(self, qpos, qvel, controls, guard=None) -> Trajectory:
         qpos, qvel, controls = check_inputs(self.gscene, qpos, qvel, controls)
         guard = check_guard(guard, len(qpos))
-        guard = np.full(len(qpos), np.inf) if guard is None else guard
+        guard = jnp.asarray(np.full(len(qpos), np.inf) if guard is None else guard, jnp.float32)
         keys = jax.random.split(self.key, len(qpos))
-        return self._trials(self.env.mjx_model, keys, jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32),
-                            jnp.asarray(controls, jnp.float32), jnp.asarray(guard, jnp.float32))
+        qpos, qvel = jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)
+        if self.chunk is None:
+            return self._trials(self.env.mjx_model, keys, qpos, qvel, jnp.asarray(controls, jnp.float32), guard)
+        pad = -controls.shape[1] % self.chunk
+        controls = jnp.asarray(np.concatenate([controls, np.repeat(controls[:, -1:], pad, axis=1)], axis=1),
+                               jnp.float32)
+        carry, pieces = self._start(self.env.mjx_model, keys, qpos, qvel), []
+        for first in range(0, controls.shape[1], self.chunk):
+            carry, obs = self._chunk(self.env.mjx_model, carry, controls[:, first:first + self.chunk], guard)
+            pieces.append(obs)
+        obs = jax.tree.map(lambda *parts: jnp.concatenate(parts, axis=1), *pieces)
+        return Trajectory.from_observations(obs, carry[0].data.qpos, carry[0].data.qvel)
 
     def close(self) -> None:
         """Nothing to release (symmetry with the native engine)."""
@@ -118,3 +146,13 @@ def _trials(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel, contro
         return Trajectory.from_observations(obs, final.data.qpos, final.data.qvel)
 
     return jax.vmap(one)(keys, qpos, qvel, controls, guard)
+
+
+def _start(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel) -> tuple:
+    env = MjxEnv(gscene, mjx_model)
+    return jax.vmap(lambda key, q, v: env.start_carry(env.reset(key, q, v, forward=False)))(keys, qpos, qvel)
+
+
+def _chunk(gscene: GripperScene, mjx_model: mjx.Model, carry, controls, guard) -> tuple:
+    env = MjxEnv(gscene, mjx_model)
+    return jax.vmap(env.rollout_carry)(carry, controls, guard)

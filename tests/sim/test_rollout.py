@@ -211,10 +211,15 @@ def test_mjx_agrees_with_native_on_a_pull(drawer, native):
     assert reference.part_values[0, -1, 0] >= 0.6 * 0.08 and np.asarray(traj.opening)[0, -1] > 1e-3
     assert abs(float(traj.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
     np.testing.assert_allclose(np.asarray(traj.grasp_pos), reference.grasp_pos, atol=5e-3)
-    # a guarded push of the same length (the same compiled program): MJX's in-scan guard stops where native's does
+    # a guarded push in chunks (`chunk`: one compiled C-step program for any horizon, the guard carried across
+    # chunks, the last one holding the last control): MJX's in-scan guard stops where native's does
     qpos, qvel, push, _ = push_trial(drawer)
-    guarded = make_rollout(drawer, "mjx")(qpos, qvel, push, guard=np.array([0.5]))
+    chunk = next(c for c in range(16, 40) if len(push) % c)  # a chunk that does not divide the horizon
+    guarded = make_rollout(drawer, "mjx", chunk=chunk)(qpos, qvel, push, guard=np.array([0.5]))
     reference = native(qpos, qvel, push, guard=np.array([0.5]))
+    assert guarded.part_values.shape[1] == -(-len(push) // chunk) * chunk > len(push)
     assert OPEN - reference.part_values[0, -1, 0] < 0.012
     assert abs(float(guarded.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
-    np.testing.assert_allclose(np.asarray(guarded.grasp_pos)[0, -1], reference.grasp_pos[0, -1], atol=5e-3)
+    np.testing.assert_allclose(np.asarray(guarded.grasp_pos)[0, :len(push)], reference.grasp_pos[0], atol=5e-3)
+    with pytest.raises(ValueError, match="chunk must be None or a positive number"):
+        make_rollout(drawer, "mjx", chunk=0)
