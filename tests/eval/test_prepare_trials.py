@@ -104,7 +104,11 @@ def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene, config):
             assert batch[t].index == one.index
             np.testing.assert_allclose(batch[t].record["position"], one.record["position"], atol=1e-4)
             np.testing.assert_allclose(batch[t].record["axis"], one.record["axis"], atol=1e-3)
+            contact = int(np.asarray(batch[t].proposals.contact_index)[batch[t].index, 0])
+            assert contact in set(batch[t].part.point_indices.tolist())  # the chosen contact is on the chosen part
     assert sum(not b.record["failure"] for b in batch) >= 1  # something was prepared, not every trial failed
+    # the gpu preset is the device batch; the cpu preset proposes cloud by cloud
+    assert ManipBenchConfig.gpu().proposal.device_batch and not ManipBenchConfig.cpu().proposal.device_batch
 
 
 @pytest.mark.slow
@@ -153,28 +157,6 @@ def test_a_batch_scores_its_grasps_as_one_by_one(cabinet_scene):
             scored += 1
             assert np.ptp(one.scores[np.asarray(one.proposals.valid)]) > 1e-4
     assert scored >= 1  # at least one pull trial reached its scores
-
-
-@pytest.mark.slow
-def test_the_gpu_preset_proposes_in_one_device_program(cabinet_scene):
-    """`ManipBenchConfig.gpu()` estimates the proposals' normals on the device: the same parts and failures as the
-    host's normals, and a chosen contact on the chosen part."""
-    from gamma_jax.infer.predict import load_predictor
-
-    assert ManipBenchConfig.gpu().proposal.device_batch and not ManipBenchConfig.cpu().proposal.device_batch
-    predictor = load_predictor(None)
-    render = render_config(predictor.net_config.num_points)
-    drawn = draw_trials(cabinet_scene, "push-door,pull-door,pull-drawer", seed=5, first_key=10, stream_seed=0)
-    device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP_DEVICE)
-    host = prepare_trials([(t, s, k, choice_stream(0, i, 0)) for i, (t, s, k, _) in enumerate(drawn)], cabinet_scene,
-                          predictor, None, render, "no-affordance", CHEAP)
-    for ours, theirs in zip(device, host):
-        assert ours.record["failure"] == theirs.record["failure"]
-        if not ours.record["failure"]:
-            np.testing.assert_array_equal(ours.part.point_indices, theirs.part.point_indices)
-            contact = int(np.asarray(ours.proposals.contact_index)[ours.index, 0])
-            assert contact in set(ours.part.point_indices.tolist())
-    assert sum(not d.record["failure"] for d in device) >= 1
 
 
 @pytest.mark.slow
