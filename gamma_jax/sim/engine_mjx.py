@@ -93,11 +93,12 @@ class MjxRollout:
 
     The mjx.Model goes in as a jit argument, not a closure constant: its arrays are traced rather than folded into
     the program, and one compiled program serves any model of the same layout (e.g. other masses or frictions).
-    Each batch size and horizon T is its own compile (~70-90 s for a hand and a cabinet on an H100). With `chunk`
-    C, a horizon runs as ceil(T / C) calls of one compiled C-step program that carry the whole state (the guard's
-    too), so every T shares one compile per batch size: what the manipulation benchmark needs, whose segments all
-    differ in length. The last chunk then holds the last control for the T mod C padding steps, and the Trajectory
-    has those steps too (T rounded up to a multiple of C)."""
+    A horizon of T control steps runs as ceil(T / C) calls of one compiled C-step program that carry the whole
+    state (the guard's too): `chunk` C, or one call of T steps when `chunk` is None. Each batch size and C is its
+    own compile (~70-90 s for a hand and a cabinet on an H100), so a fixed `chunk` makes every T share one compile
+    per batch size: what the manipulation benchmark needs, whose segments all differ in length. The last chunk then
+    holds the last control for the T mod C padding steps, and the Trajectory has those steps too (T rounded up to
+    a multiple of C)."""
 
     def __init__(self, gscene: GripperScene, seed: int = 0, chunk: int | None = None):
         if chunk is not None and (not isinstance(chunk, int) or chunk < 1):
@@ -106,7 +107,6 @@ class MjxRollout:
         self.env = MjxEnv(gscene)
         self.key = jax.random.key(seed)
         self.chunk = chunk
-        self._trials = jax.jit(functools.partial(_trials, gscene))
         self._start = jax.jit(functools.partial(_start, gscene))
         self._chunk = jax.jit(functools.partial(_chunk, gscene))
 
@@ -116,14 +116,13 @@ class MjxRollout:
         guard = jnp.asarray(np.full(len(qpos), np.inf) if guard is None else guard, jnp.float32)
         keys = jax.random.split(self.key, len(qpos))
         qpos, qvel = jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)
-        if self.chunk is None:
-            return self._trials(self.env.mjx_model, keys, qpos, qvel, jnp.asarray(controls, jnp.float32), guard)
-        pad = -controls.shape[1] % self.chunk
+        chunk = self.chunk or controls.shape[1]
+        pad = -controls.shape[1] % chunk
         controls = jnp.asarray(np.concatenate([controls, np.repeat(controls[:, -1:], pad, axis=1)], axis=1),
                                jnp.float32)
         carry, pieces = self._start(self.env.mjx_model, keys, qpos, qvel), []
-        for first in range(0, controls.shape[1], self.chunk):
-            carry, obs = self._chunk(self.env.mjx_model, carry, controls[:, first:first + self.chunk], guard)
+        for first in range(0, controls.shape[1], chunk):
+            carry, obs = self._chunk(self.env.mjx_model, carry, controls[:, first:first + chunk], guard)
             pieces.append(obs)
         obs = jax.tree.map(lambda *parts: jnp.concatenate(parts, axis=1), *pieces)
         return Trajectory.from_observations(obs, carry[0].data.qpos, carry[0].data.qvel)
@@ -136,16 +135,6 @@ class MjxRollout:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def _trials(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel, controls, guard) -> Trajectory:
-    env = MjxEnv(gscene, mjx_model)
-
-    def one(key, q, v, u, g):
-        final, obs = env.rollout(env.reset(key, q, v, forward=False), u, g)
-        return Trajectory.from_observations(obs, final.data.qpos, final.data.qvel)
-
-    return jax.vmap(one)(keys, qpos, qvel, controls, guard)
 
 
 def _start(gscene: GripperScene, mjx_model: mjx.Model, keys, qpos, qvel) -> tuple:

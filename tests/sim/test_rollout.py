@@ -199,25 +199,26 @@ def test_native_door_pull_turns_the_hand_with_the_door(tmp_path):
 
 @pytest.mark.slow
 def test_mjx_agrees_with_native_on_a_pull(drawer, native):
-    """The same inputs on MJX (float32, the gpu preset's solver settings are not used here: the same model) give the
-    same final drawer opening within 5 mm (measured: 0.01 mm; the grasp point within 0.01 mm all along), and a
-    guarded push stops where the native one does."""
+    """The same inputs on MJX (float32, the gpu preset's solver settings are not used here: the same model), run in
+    chunks, give the same final drawer opening within 5 mm (measured: 0.01 mm; the grasp point within 0.01 mm all
+    along), and a guarded push stops where the native one does."""
     qpos, qvel, ctrl, n_grasp = pull_trial(drawer, 0.08, timing=SHORT)
     push = push_trial(drawer)[2]
     ctrl = np.concatenate([ctrl, np.repeat(ctrl[-1:], len(push) - len(ctrl), axis=0)])  # hold: one length for both
+    # in chunks (one compiled C-step program for any horizon, the state and the guard carried across chunks, the
+    # last chunk holding the last control), C not dividing the horizon; `chunk=None` is one chunk of T steps
+    chunk = next(c for c in range(16, 40) if len(push) % c)
+    mjx_engine = make_rollout(drawer, "mjx", chunk=chunk)
     reference = native(qpos, qvel, ctrl)
-    traj = make_rollout(drawer, "mjx")(qpos, qvel, ctrl)
-    assert traj.part_values.shape == reference.part_values.shape
+    traj = mjx_engine(qpos, qvel, ctrl)
+    assert traj.part_values.shape[1] == -(-len(ctrl) // chunk) * chunk > len(ctrl)
     assert reference.part_values[0, -1, 0] >= 0.6 * 0.08 and np.asarray(traj.opening)[0, -1] > 1e-3
     assert abs(float(traj.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
-    np.testing.assert_allclose(np.asarray(traj.grasp_pos), reference.grasp_pos, atol=5e-3)
-    # a guarded push in chunks (`chunk`: one compiled C-step program for any horizon, the guard carried across
-    # chunks, the last one holding the last control): MJX's in-scan guard stops where native's does
+    np.testing.assert_allclose(np.asarray(traj.grasp_pos)[:, :len(ctrl)], reference.grasp_pos, atol=5e-3)
+    # a guarded push of the same length (the same compiled program): MJX's in-scan guard stops where native's does
     qpos, qvel, push, _ = push_trial(drawer)
-    chunk = next(c for c in range(16, 40) if len(push) % c)  # a chunk that does not divide the horizon
-    guarded = make_rollout(drawer, "mjx", chunk=chunk)(qpos, qvel, push, guard=np.array([0.5]))
+    guarded = mjx_engine(qpos, qvel, push, guard=np.array([0.5]))
     reference = native(qpos, qvel, push, guard=np.array([0.5]))
-    assert guarded.part_values.shape[1] == -(-len(push) // chunk) * chunk > len(push)
     assert OPEN - reference.part_values[0, -1, 0] < 0.012
     assert abs(float(guarded.part_values[0, -1, 0]) - reference.part_values[0, -1, 0]) < 5e-3
     np.testing.assert_allclose(np.asarray(guarded.grasp_pos)[0, :len(push)], reference.grasp_pos[0], atol=5e-3)
