@@ -137,32 +137,10 @@ def test_device_clustering_of_the_batch_chooses_what_the_host_chooses(cabinet_sc
 
 
 @pytest.mark.slow
-def test_a_batch_scores_its_grasps_as_one_by_one(cabinet_scene):
-    """The full variant: every pull trial's grasps scored in one scorer program (a fresh scorer: its scores differ
-    from grasp to grasp) give each trial the scores and the grasp that scoring it alone gives."""
-    predictor, scorer = predictor_and_fresh_scorer(seed=1)
-    render = render_config(predictor.net_config.num_points)
-    drawn = draw_trials(cabinet_scene, "pull-door,pull-drawer,push-door", seed=5, first_key=30, stream_seed=2)
-    batch = prepare_trials(drawn, cabinet_scene, predictor, scorer, render, "full", CHEAP)
-    scored = 0
-    for t, (task, setup, key, _) in enumerate(drawn):
-        one = prepare_trial_details(task, setup, cabinet_scene, predictor, scorer, render, key, "full", CHEAP,
-                                    choice_stream(2, t, 0))
-        assert batch[t].record["failure"] == one.record["failure"], task.name
-        if one.record["failure"]:
-            continue
-        assert batch[t].index == one.index
-        np.testing.assert_allclose(batch[t].scores, one.scores, atol=1e-5)
-        if task.needs_grasp:
-            scored += 1
-            assert np.ptp(one.scores[np.asarray(one.proposals.valid)]) > 1e-4
-    assert scored >= 1  # at least one pull trial reached its scores
-
-
-@pytest.mark.slow
 def test_a_group_of_objects_is_prepared_as_each_object_alone(cabinet_scene):
     """`prepare_groups`: two objects' trials through one network call, one sampler (device batch) and one scorer
-    program give each object what `prepare_trials` gives it alone."""
+    program (a fresh scorer, the full variant) give each object what `prepare_trials` gives it alone: the same
+    scores and grasps. (Batched scores against one trial's alone: `tests/grasp/test_batch.py`.)"""
     from gamma_jax.eval.prepare import prepare_groups
 
     predictor, scorer = predictor_and_fresh_scorer(seed=2)
@@ -175,7 +153,7 @@ def test_a_group_of_objects_is_prepared_as_each_object_alone(cabinet_scene):
                   (draw_trials(microwave, "pull-door,push-door", seed=4, first_key=50, stream_seed=4), microwave)]
         together = prepare_groups(groups, predictor, scorer, render, "full", CHEAP_DEVICE)
         assert [len(rows) for rows in together] == [2, 2]
-        prepared = 0
+        prepared = scored = 0
         for (drawn, gscene), rows in zip(groups, together):
             fresh = [(t, s, k, choice_stream(0, 0, 0)) for t, s, k, _ in drawn]  # "full" draws nothing from these
             alone = prepare_trials(fresh, gscene, predictor, scorer, render, "full", CHEAP_DEVICE)
@@ -186,4 +164,7 @@ def test_a_group_of_objects_is_prepared_as_each_object_alone(cabinet_scene):
                     assert ours.index == theirs.index
                     np.testing.assert_allclose(ours.scores, theirs.scores, atol=1e-5)
                     np.testing.assert_allclose(ours.record["position"], theirs.record["position"], atol=1e-4)
-        assert prepared >= 2
+                    if ours.record["task"].startswith("pull"):  # the scorer's grasps: scores that tell them apart
+                        scored += 1
+                        assert np.ptp(ours.scores[np.asarray(ours.proposals.valid)]) > 1e-4
+        assert prepared >= 2 and scored >= 1
