@@ -7,8 +7,9 @@
 # polytope caster on the GPU); INFER the clustering preset (default: the host's HDBSCAN split, as the CPU records; gpu:
 # each object's batch of clouds clustered in one device call, the DBSCAN-made split); OBJECT_BATCH objects a process
 # executed together, their refits batched (default 1); MANIP the benchmark preset (cpu, as the CPU records; gpu: the
-# same trials and refit, the proposals' normals estimated on the device, session 19); ENGINE the rollout engine
-# (native: mujoco.rollout on the process's cores; mjx: the GPU, in chunks of ManipBenchConfig.mjx_chunk steps); VARIANTS and SPLITS narrow the run.
+# same trials and refit, each object's proposals in one device program, normals included, session 19); ENGINE the
+# rollout engine (native: mujoco.rollout on the process's cores; mjx: the GPU, in chunks of ManipBenchConfig.mjx_chunk
+# control steps); VARIANTS and SPLITS narrow the run.
 # The records land under the repo-relative RESULTS (experiments/results/manipulation_gpu), so that they name
 # repo-relative paths, and are tarred into $OUT/results.tar on exit (the device returns at most 8 files).
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> LIMIT=20 TRIALS=5 DEADLINE=420 bash experiments/gpu_manipulation.sh

@@ -44,8 +44,8 @@ class ManipBenchConfig:
                                               push_candidates=256)
     execute: ExecuteConfig = ExecuteConfig()
     # `--engine mjx`: every rollout in chunks of this many control steps (`sim.engine_mjx.MjxRollout`), so that
-    # segments of any length share one compiled program a batch size (each length its own: ~70-90 s on an H100);
-    # a segment's last chunk holds its last target (at most 0.48 s more at 50 Hz). The native engine ignores it.
+    # segments of any length share one compiled program a batch size (each length its own: first calls of 68-87 s
+    # on an H100); a segment's last chunk holds its last target (at most 0.48 s more at 50 Hz). Native ignores it.
     mjx_chunk: int = 25
 
     def __post_init__(self):

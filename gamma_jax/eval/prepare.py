@@ -8,8 +8,7 @@ preset; cloud by cloud with host normals otherwise, the CPU's faster way: `grasp
 scorer program for every pull trial's grasps (`grasp.batch.grasp_scores_batch`); each batch is padded to
 `manip.batching.padded_size` rows, so that objects with different trial counts share a few compiled shapes. The host
 does the rest: the clustering (with the default clusterers), each trial's part choice, the push prior and the
-choice. Trial for trial this is what
-preparing one trial alone gives (`prepare_trial_details` is a batch of one).
+choice. Trial for trial this is what preparing one trial alone gives (`prepare_trial_details` is a batch of one).
 """
 
 from __future__ import annotations
@@ -71,7 +70,7 @@ class _Trial:
                                   self.proposals, self.scores)
 
 
-def to_world(rotation_wc, position_w, point=None, vector=None):
+def _to_world(rotation_wc, position_w, point=None, vector=None):
     """A camera-frame point (or vector) in the world frame of a world-from-camera pose."""
     if point is not None:
         return np.asarray(point, np.float64) @ rotation_wc.T + position_w
@@ -256,18 +255,18 @@ def _choose_proposal(trial: _Trial, config) -> None:
     contact_part = int(np.asarray(arrays["instance"][0])[int(np.asarray(chosen.contact_index)[0, 0])]) - 1
     rotation = rotation_wc @ np.asarray(chosen.rotation[0], np.float64)
     if task.needs_grasp:
-        tip = to_world(rotation_wc, position_w, point=np.asarray(chosen.fingertip[0]))
+        tip = _to_world(rotation_wc, position_w, point=np.asarray(chosen.fingertip[0]))
         position = tip - tip_offset(trial.gscene) * rotation[:, 2]
     else:
-        position = to_world(rotation_wc, position_w, point=np.asarray(chosen.position[0]))
+        position = _to_world(rotation_wc, position_w, point=np.asarray(chosen.position[0]))
     goal = task.direction * trial.setup.delta
     if int(part.joint_type) != int(task.joint_type):  # carry Delta across the type mismatch through a lever arm
-        part_points = to_world(rotation_wc, position_w, point=points[part.point_indices])
+        part_points = _to_world(rotation_wc, position_w, point=points[part.point_indices])
         lever = float(np.max(np.linalg.norm(part_points - position, axis=1)))
         goal = goal * lever if int(part.joint_type) == JointType.PRISMATIC else goal / max(lever, 1e-3)
     record = {**trial.record, "failure": "", "object_qpos": trial.setup.object_qpos,
-              "joint_type": int(part.joint_type), "axis": to_world(rotation_wc, position_w, vector=part.axis),
-              "origin": to_world(rotation_wc, position_w, point=part.origin), "position": position,
+              "joint_type": int(part.joint_type), "axis": _to_world(rotation_wc, position_w, vector=part.axis),
+              "origin": _to_world(rotation_wc, position_w, point=part.origin), "position": position,
               "rotation": rotation, "width": float(chosen.width[0]), "push": not task.needs_grasp, "goal_psi": goal,
               "contact_part": contact_part,
               "back_push": bool(not task.needs_grasp and approaches_from_behind(rotation, position, position_w)),

@@ -1,14 +1,14 @@
 """Proposals and grasp scores for a batch of clouds in one compiled program each: the accelerator's way to prepare
 many trials at once, row for row what each cloud gives alone.
 
-`sample_batch` vmaps `proposals.sample` over clouds of one point bucket (`stack_clouds`); `propose_batch` takes the
-host's surface clouds (normals and part masks checked per cloud, `proposals.surface_cloud`), pads the batch to a
-given size with copies of its last cloud (so that batches of different sizes share a few compiled shapes) and
-returns each cloud's Proposals; `propose_clouds` starts from the raw clouds and their part masks and, with
-`ProposalConfig.device_batch`, estimates every cloud's normals on the device too (`surface_clouds_device`), so that
-nothing of the batch but its checks runs on the host (without it, it proposes cloud by cloud: the CPU's way). `grasp_scores_batch` does the same for the affordance scorer: the local-geometry
-feature of every trial's proposals in one vmapped call (`grasp.local.local_feature_batch`), then one scorer call
-over all of them. The manipulation benchmark prepares an object's trials with these (`eval.prepare`).
+`sample_batch` vmaps `proposals.sample` over clouds of one point bucket (`stack_clouds`). `propose_clouds` takes raw
+clouds and their part masks: with `ProposalConfig.device_batch` it builds every surface cloud on the device, normals
+included (`surface_clouds_device`), pads the batch to a given size with copies of its last cloud (so that batches of
+different sizes share a few compiled shapes) and samples them in one program, so that nothing of the batch but its
+checks runs on the host; without it, it proposes cloud by cloud (the CPU's faster way). `grasp_scores_batch` does
+the same for the affordance scorer: the local-geometry feature of every trial's proposals in one vmapped call
+(`grasp.local.local_feature_batch`), then one scorer call over all of them. The manipulation benchmark prepares its
+trials with these (`eval.prepare`).
 """
 
 from __future__ import annotations
@@ -58,18 +58,6 @@ def unstack(batch, count: int) -> list:
     return [jax.tree.map(lambda leaf, b=b: leaf[b], batch) for b in range(count)]
 
 
-def propose_batch(keys: list, clouds: list[SurfaceCloud], config: ProposalConfig = ProposalConfig(),
-                  size: int | None = None) -> list[Proposals]:
-    """Each cloud's `sample(keys[b], clouds[b], config)`, from one `sample_batch` call over the batch padded to
-    `size` rows (None: no padding)."""
-    if len(keys) != len(clouds):
-        raise ProposalError(f"propose_batch: {len(keys)} keys for {len(clouds)} clouds")
-    if not clouds:
-        return []
-    batch = sample_batch(jnp.stack(_pad_rows(list(keys), size)), stack_clouds(_pad_rows(list(clouds), size)), config)
-    return unstack(batch, len(clouds))
-
-
 @functools.partial(jax.jit, static_argnames=("k", "chunk"))
 def _device_surfaces(points, valid, part, viewpoint, k: int, chunk: int) -> SurfaceCloud:
     normals, variation = jax.lax.map(lambda row: estimate_normals_device(row[0], row[1], viewpoint, k, chunk),
@@ -107,15 +95,18 @@ def propose_clouds(keys: list, points: np.ndarray, masks: np.ndarray, config: Pr
     """Proposals on the part `masks[b]` of each cloud `points[b]` ((B, N, 3), camera frame): with
     `config.device_batch` one device program over the batch padded to `size` rows, normals included; otherwise
     `proposals.propose` cloud by cloud (normals from the host's cKDTree). Row for row the same sampler."""
+    points, masks = np.asarray(points), np.asarray(masks)
     if len(keys) != len(points):
         raise ProposalError(f"propose_clouds: {len(keys)} keys for {len(points)} clouds")
+    if masks.dtype != bool or masks.shape != points.shape[:2]:
+        raise ProposalError(f"propose_clouds needs bool part masks (B, N) for clouds {points.shape}, got {masks.dtype} "
+                            f"{masks.shape}")
     if len(points) == 0:
         return []
     if not config.device_batch:
-        return [sample(keys[b], surface_cloud(points[b], config, part=np.asarray(masks[b], bool)), config)
-                for b in range(len(points))]
-    rows = list(range(len(points))) + [len(points) - 1] * max(0, (size or 0) - len(points))
-    clouds = surface_clouds_device(np.asarray(points)[rows], np.asarray(masks, bool)[rows], config)
+        return [sample(keys[b], surface_cloud(points[b], config, part=masks[b]), config) for b in range(len(points))]
+    rows = _pad_rows(list(range(len(points))), size)
+    clouds = surface_clouds_device(points[rows], masks[rows], config)
     return unstack(sample_batch(jnp.stack([keys[r] for r in rows]), clouds, config), len(points))
 
 

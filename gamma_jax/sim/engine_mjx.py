@@ -95,10 +95,10 @@ class MjxRollout:
     the program, and one compiled program serves any model of the same layout (e.g. other masses or frictions).
     A horizon of T control steps runs as ceil(T / C) calls of one compiled C-step program that carry the whole
     state (the guard's too): `chunk` C, or one call of T steps when `chunk` is None. Each batch size and C is its
-    own compile (~70-90 s for a hand and a cabinet on an H100), so a fixed `chunk` makes every T share one compile
-    per batch size: what the manipulation benchmark needs, whose segments all differ in length. The last chunk then
-    holds the last control for the T mod C padding steps, and the Trajectory has those steps too (T rounded up to
-    a multiple of C)."""
+    own compile (first calls of 68-87 s for a hand and a cabinet on an H100, `bench_rollout_gpu_mjx.md`), so a
+    fixed `chunk` makes every T share one compile per batch size: what the manipulation benchmark needs, whose
+    segments all differ in length. The last chunk then holds the last control for the T mod C padding steps, and
+    the Trajectory has those steps too (T rounded up to a multiple of C)."""
 
     def __init__(self, gscene: GripperScene, seed: int = 0, chunk: int | None = None):
         if chunk is not None and (not isinstance(chunk, int) or chunk < 1):

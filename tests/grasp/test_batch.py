@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gamma_jax.grasp.affordance import grasp_scores
-from gamma_jax.grasp.batch import grasp_scores_batch, propose_batch, propose_clouds, sample_batch, stack_clouds
+from gamma_jax.grasp.batch import grasp_scores_batch, propose_clouds, sample_batch, stack_clouds
 from gamma_jax.grasp.features import example_inputs
 from gamma_jax.grasp.proposals import ProposalError, sample, surface_cloud
 from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
@@ -32,22 +32,18 @@ def clouds():
 def test_a_batch_of_clouds_samples_what_each_cloud_samples_alone(clouds):
     keys, surfaces = [row[3] for row in clouds], [row[2] for row in clouds]
     batch = sample_batch(jax.numpy.stack(keys), stack_clouds(surfaces), CONFIG)
-    padded = propose_batch(keys, surfaces, CONFIG, size=5)  # two copies of the last cloud ride along, dropped
-    assert len(padded) == 3
     for row, (key, cloud) in enumerate(zip(keys, surfaces)):
         alone = sample(key, cloud, CONFIG)
+        got = jax.tree.map(lambda leaf: leaf[row], batch)
         assert int(np.asarray(alone.valid).sum()) > 0
-        for got in (jax.tree.map(lambda leaf: leaf[row], batch), padded[row]):
-            np.testing.assert_array_equal(np.asarray(got.valid), np.asarray(alone.valid))
-            np.testing.assert_array_equal(np.asarray(got.contact_index), np.asarray(alone.contact_index))
-            np.testing.assert_allclose(np.asarray(got.position), np.asarray(alone.position), atol=1e-5)
+        np.testing.assert_array_equal(np.asarray(got.valid), np.asarray(alone.valid))
+        np.testing.assert_array_equal(np.asarray(got.contact_index), np.asarray(alone.contact_index))
+        np.testing.assert_allclose(np.asarray(got.position), np.asarray(alone.position), atol=1e-5)
     small = surface_cloud(handle_scene()[0][:900], CONFIG)
     with pytest.raises(ProposalError, match="cloud 1 is padded to 1024 points, cloud 0 to 8192"):
         stack_clouds([surfaces[0], small])
     with pytest.raises(ProposalError, match=r"one key a cloud .* got keys \(2,\) for cloud points \(3, 8192, 3\)"):
         sample_batch(jax.numpy.stack(keys[:2]), stack_clouds(surfaces), CONFIG)
-    with pytest.raises(ProposalError, match="2 keys for 3 clouds"):
-        propose_batch(keys[:2], surfaces, CONFIG)
 
 
 @dataclasses.dataclass
@@ -132,9 +128,12 @@ def test_a_device_batch_of_clouds_matches_the_host_path(clouds):
         cosine = np.sum(np.asarray(stacked.normals[b]) * np.asarray(host.normals), axis=1)[np.asarray(host.valid)]
         assert np.median(cosine) > 0.999
     keys = [row[3] for row in clouds]
-    device = propose_clouds(keys, points, masks, device_config, size=4)
-    host = propose_clouds(keys, points, masks, CONFIG, size=4)
+    device = propose_clouds(keys, points, masks, device_config, size=5)  # two copies of the last cloud, dropped
+    unpadded = propose_clouds(keys, points, masks, device_config)
+    host = propose_clouds(keys, points, masks, CONFIG, size=5)  # the host ignores the size: cloud by cloud
+    assert len(device) == len(host) == 3
     for b in range(3):
+        np.testing.assert_array_equal(np.asarray(device[b].contact_index), np.asarray(unpadded[b].contact_index))
         ours, theirs = np.asarray(device[b].valid), np.asarray(host[b].valid)
         assert ours.sum() > 0 and abs(int(ours.sum()) - int(theirs.sum())) <= max(3, theirs.sum() // 5)
         assert masks[b][np.asarray(device[b].contact_index)[ours, 0]].all()  # the seen contact is on the part
@@ -146,3 +145,7 @@ def test_a_device_batch_of_clouds_matches_the_host_path(clouds):
     bad[2, 5] = np.nan
     with pytest.raises(CloudError, match="cloud 2 has 1 of"):
         surface_clouds_device(bad, masks, device_config)
+    with pytest.raises(ProposalError, match="2 keys for 3 clouds"):
+        propose_clouds(keys[:2], points, masks, device_config)
+    with pytest.raises(ProposalError, match="bool part masks"):
+        propose_clouds(keys, points, masks.astype(np.int32), CONFIG)
