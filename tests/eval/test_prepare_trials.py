@@ -37,13 +37,21 @@ def render_config(points=2048):
     return dataclasses.replace(configs.get("render", "cpu"), num_points=points)
 
 
-def predictor_and_fresh_scorer(seed: int):
-    """The default predictor and an untrained scorer for its features (its scores differ from grasp to grasp)."""
-    from gamma_jax.grasp.features import example_inputs
-    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
+def small_predictor():
+    """The shipped cpu-preset network (2048 points): the batching under test is the same for any network, and this
+    one compiles and runs in a fraction of the default's time on a CPU."""
+    from gamma_jax.assets import checkpoint
     from gamma_jax.infer.predict import load_predictor
 
-    predictor = load_predictor(None)
+    return load_predictor(checkpoint("gamma_cpu"))
+
+
+def predictor_and_fresh_scorer(seed: int):
+    """The small predictor and an untrained scorer for its features (its scores differ from grasp to grasp)."""
+    from gamma_jax.grasp.features import example_inputs
+    from gamma_jax.grasp.scorer import ScorerConfig, init_scorer
+
+    predictor = small_predictor()
     net, config = predictor.net_config, ScorerConfig.cpu()
     example = example_inputs(net.sa_levels[-1].out_features, net.head_width)
     return predictor, (config, init_scorer(config, example, jax.random.key(seed)))
@@ -88,9 +96,7 @@ def test_render_samples_names_a_key_count_mismatch_and_a_state_outside_the_limit
 @pytest.mark.parametrize("config", [CHEAP, CHEAP_DEVICE], ids=["host", "device-batch"])
 def test_a_batch_of_trials_is_prepared_as_one_by_one(cabinet_scene, config):
     """Host proposals (cloud by cloud) and the device batch (one program, padded from 3 trials to 4) alike."""
-    from gamma_jax.infer.predict import load_predictor
-
-    predictor = load_predictor(None)
+    predictor = small_predictor()
     render = render_config(predictor.net_config.num_points)
     drawn = draw_trials(cabinet_scene, "push-door,push-drawer,pull-drawer", seed=5, first_key=10, stream_seed=0)
     batch = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", config)
@@ -116,9 +122,7 @@ def test_device_clustering_of_the_batch_chooses_what_the_host_chooses(cabinet_sc
     """`--infer gpu`: the batch's clouds clustered in one device call (with the DBSCAN-made split) give each trial
     the part, failure and grasp that the host clusterer with the same settings gives it."""
     from gamma_jax.infer import gpu_config
-    from gamma_jax.infer.predict import load_predictor
-
-    predictor = load_predictor(None)
+    predictor = small_predictor()
     render = render_config(predictor.net_config.num_points)
     drawn = draw_trials(cabinet_scene, "push-door,pull-door,pull-drawer", seed=7, first_key=20, stream_seed=1)
     device = prepare_trials(drawn, cabinet_scene, predictor, None, render, "no-affordance", CHEAP, gpu_config())
