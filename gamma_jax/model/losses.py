@@ -90,10 +90,12 @@ def separation_loss(points, pred_offset, target_offset, instance, weights, margi
 
 
 def articulation_loss(output, targets, *, seg_only: bool = False, valid=None, points=None,
-                      separation_weight: float = 0.0, separation_margin: float = 0.1):
+                      separation_weight: float = 0.0, separation_margin: float = 0.1, offset_weight: float = 1.0,
+                      projection_weight: float = 1.0, direction_weight: float = 1.0):
     """(total loss, metrics) of a NetOutput against ArticulationTargets (or PointLabels: the same fields).
 
-    Total = focal + dice (+ offset + projection + direction unless `seg_only`, the authors' first epochs). The
+    Total = focal + dice (+ offset + projection + direction unless `seg_only`, the authors' first epochs), the three
+    vector terms scaled by their weights (1: the authors' loss; the metrics report them unscaled). The
     metrics always hold every part, the segmentation accuracy over valid points, the accuracy over moving points
     and the fraction of moving points. With `separation_weight` > 0 (off: the authors' loss) the total adds that
     times `separation_loss` of the centroid votes, which needs the normalised `points` and `targets.instance`.
@@ -109,7 +111,8 @@ def articulation_loss(output, targets, *, seg_only: bool = False, valid=None, po
     offset = vector_loss(output.offset, targets.offset, moving)
     projection = vector_loss(output.projection, targets.projection, moving)
     direction = vector_loss(output.direction, targets.direction, moving)
-    total = seg if seg_only else seg + offset + projection + direction
+    vectors = offset_weight * offset + projection_weight * projection + direction_weight * direction
+    total = seg if seg_only else seg + vectors
     extra = {}
     if separation_weight > 0:
         if points is None or not hasattr(targets, "instance"):

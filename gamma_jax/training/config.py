@@ -60,11 +60,23 @@ class TrainConfig:
     init_from: str | None = None
     separation_weight: float = 0.0  # weight of model.losses.separation_loss (0: the authors' loss)
     separation_margin: float = 0.1  # its margin, normalised units (DBSCAN's eps is 0.075)
+    offset_weight: float = 1.0  # weights of the three vector terms of model.losses.articulation_loss (1: the authors')
+    projection_weight: float = 1.0
+    direction_weight: float = 1.0
+
+    def loss_weights(self) -> dict:
+        """The keyword arguments of model.losses.articulation_loss that this run sets."""
+        return {"separation_weight": self.separation_weight, "separation_margin": self.separation_margin,
+                "offset_weight": self.offset_weight, "projection_weight": self.projection_weight,
+                "direction_weight": self.direction_weight}
 
     def __post_init__(self):
         if self.separation_weight < 0 or self.separation_margin <= 0:
             raise ValueError(f"separation_weight must be >= 0 and separation_margin > 0, got "
                              f"{self.separation_weight} and {self.separation_margin}")
+        for name in ("offset_weight", "projection_weight", "direction_weight"):
+            if not 0 <= getattr(self, name) < float("inf"):
+                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
         for name in ("batch_size", "epochs", "checkpoint_every", "keep_checkpoints"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -133,8 +133,7 @@ def make_train_step(model: ArticulationNet, tx: optax.GradientTransformation, co
             output, updates = model.apply({"params": params, "batch_stats": state.batch_stats}, batch.points,
                                           train=True, rngs={"dropout": k_dropout}, mutable=["batch_stats"])
             full_loss, parts = articulation_loss(output, batch.labels, seg_only=False, points=batch.points,
-                                                 separation_weight=config.separation_weight,
-                                                 separation_margin=config.separation_margin)
+                                                 **config.loss_weights())
             return jnp.where(seg_only, parts["seg_loss"], full_loss), (parts, updates)
 
         (loss, (parts, updates)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
@@ -164,9 +163,7 @@ def make_eval_step(model: ArticulationNet, config: TrainConfig, parallel: Parall
         def one_cloud(out, targets, points):
             add_batch = lambda x: x[None]  # noqa: E731
             return articulation_loss(jax.tree.map(add_batch, out), jax.tree.map(add_batch, targets),
-                                     seg_only=False, points=points[None],
-                                     separation_weight=config.separation_weight,
-                                     separation_margin=config.separation_margin)[1]
+                                     seg_only=False, points=points[None], **config.loss_weights())[1]
 
         parts = jax.vmap(one_cloud)(output, batch.labels, batch.points)
         sums = {k: jnp.sum(v * weight) for k, v in parts.items() if k == "loss" or k.endswith("_loss")}

@@ -86,3 +86,33 @@ def test_train_config_checks_the_separation_settings():
     assert config.separation_weight == 0.0
     with pytest.raises(ValueError, match="separation"):
         dataclasses.replace(config, separation_margin=0.0)
+
+
+def test_the_vector_weights_scale_their_terms_and_default_to_the_authors_loss():
+    points, target, instance, weights = two_drawers(gap=0.3)
+    cls = jnp.where(instance > 0, 2, 0)
+    direction = jnp.zeros_like(target).at[..., 0].set(1.0)
+    labels = PointLabels(cls=cls, instance=instance, offset=target, projection=target, direction=direction)
+    noise = jax.random.normal(jax.random.key(3), target.shape) * 0.05
+    output = NetOutput(jax.nn.one_hot(cls, 3) * 2.0, target + noise, target - noise, direction + noise)
+    plain, parts = articulation_loss(output, labels)
+    seg, vectors = parts["seg_loss"], [parts[k] for k in ("offset_loss", "projection_loss", "direction_loss")]
+    np.testing.assert_allclose(float(plain), float(seg + sum(vectors)), rtol=1e-6)
+    total, weighted = articulation_loss(output, labels, offset_weight=3.0, projection_weight=0.5, direction_weight=0.0)
+    np.testing.assert_allclose(float(total), float(seg + 3.0 * vectors[0] + 0.5 * vectors[1]), rtol=1e-6)
+    assert float(weighted["offset_loss"]) == float(parts["offset_loss"])  # the metrics stay unscaled
+    seg_only, _ = articulation_loss(output, labels, seg_only=True, offset_weight=3.0)
+    np.testing.assert_allclose(float(seg_only), float(seg), rtol=1e-6)
+
+
+def test_train_config_checks_the_vector_weights():
+    import dataclasses
+
+    from gamma_jax.training.config import get_config
+
+    config = get_config("smoke")
+    assert config.loss_weights()["offset_weight"] == 1.0 and config.loss_weights()["direction_weight"] == 1.0
+    for name in ("offset_weight", "projection_weight", "direction_weight"):
+        for bad in (-1.0, float("nan"), float("inf")):
+            with pytest.raises(ValueError, match=name):
+                dataclasses.replace(config, **{name: bad})
