@@ -10,6 +10,11 @@
 # same trials and refit, each object's proposals in one device program, normals included, session 19); ENGINE the
 # rollout engine (native: mujoco.rollout on the process's cores; mjx: the GPU, in chunks of ManipBenchConfig.mjx_chunk
 # control steps); VARIANTS and SPLITS narrow the run.
+# WARMUP=1 (default) first runs one process alone (unseen instances, full, OBJECT_BATCH objects, the same trials) to
+# fill the persistent compilation cache ($GAMMA_JAX_CACHE/jax), so that the parallel processes load their programs
+# instead of compiling the same ones at once on 16/JOBS cores each: on one H100 (2026-12-24) eight processes started
+# cold finished no object in 200 s. Its record goes to $RESULTS/warmup/ (in the tar, not counted); its seconds are
+# printed.
 # The records land under the repo-relative RESULTS (experiments/results/manipulation_gpu), so that they name
 # repo-relative paths, and are tarred into $OUT/results.tar on exit (the device returns at most 8 files).
 # Usage on the device: OUT=... GAMMA_JAX_COMMIT=<sha> LIMIT=20 TRIALS=5 DEADLINE=420 bash experiments/gpu_manipulation.sh
@@ -22,6 +27,15 @@ trap 'tar -cf "$OUT/results.tar" -C "$(dirname "$RESULTS")" "$(basename "$RESULT
 CORES=$(nproc)
 JOBS=${JOBS:-8}
 PER=$(( CORES / JOBS ))
+if [ "${WARMUP:-1}" = 1 ]; then
+  mkdir -p "$RESULTS/warmup"
+  w0=$(date +%s)
+  python3 -m gamma_jax.cli eval manipulation --split unseen-instances --variant full --limit "${OBJECT_BATCH:-1}" \
+    --trials "${TRIALS:-5}" --render "${RENDER:-cpu}" --infer "${INFER:-default}" --object-batch "${OBJECT_BATCH:-1}" \
+    --config "${MANIP:-cpu}" --engine "${ENGINE:-native}" --out "$RESULTS/warmup/warmup.json" > "$RESULTS/warmup/warmup.log" 2>&1
+  rc=$?
+  echo "[$(( $(date +%s) - w0 )) s] warm-up (compiles, one process on all cores) rc $rc"
+fi
 start=$(date +%s)
 k=0
 for split in ${SPLITS:-unseen-instances unseen-categories}; do
