@@ -44,6 +44,7 @@ eval-manipulation: $(STAMP)
 # TEST_WORKERS=0 runs in one process. --dist loadfile keeps each test file on one worker, so a module's expensive
 # fixtures (compiled refits, the tiny network, the tiny training data) are built once, not once per worker: 686 s
 # against 792 s with the default per-test distribution (fresh clones, cold cache, 2-core CPU, 2026-12-17).
+# At f0251e6 (2026-12-24, nothing else running): 635 tests in 445-478 s (two runs), fresh clones, cold cache.
 TEST_WORKERS ?= 2
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
