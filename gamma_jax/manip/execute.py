@@ -36,6 +36,10 @@ from gamma_jax.sim import primitives
 from gamma_jax.sim.gripper import GripperScene
 from gamma_jax.sim.rollout import initial_state
 
+# A segment's control steps are rounded up to a multiple of this for its compiled control program (the extra rows are
+# dropped before the engine): segment lengths vary, and one program per exact count recompiled at most segments.
+SEGMENT_STEPS_BUCKET = 32
+
 
 @dataclasses.dataclass(frozen=True)
 class ExecuteConfig:
@@ -306,9 +310,12 @@ def _execute(gscene: GripperScene, engine, object_qpos: np.ndarray, part, joints
         steps = timing.steps(max(length / config.speed, config.min_segment_s), gscene.config)
         ref_angles = np.asarray(qpos)[:, gscene.hand_qpos[3:6]]  # the hinge angles the hand holds now
         closed = gscene.config.closed_opening  # below zero: the grip servo squeezes at its full force cap
-        ctrl = jax.vmap(lambda p, r, a: primitives.path_controls(p, r, steps, opening=closed, reference_angles=a))(
+        length = -(-steps // SEGMENT_STEPS_BUCKET) * SEGMENT_STEPS_BUCKET  # one compiled program a bucket
+        times = primitives.segment_times(steps, length)
+        ctrl = jax.vmap(lambda p, r, a: primitives.padded_path_controls(p, r, times, opening=closed,
+                                                                        reference_angles=a))(
             tcp_path, hand_rot, ref_angles)
-        traj = engine(qpos, qvel, np.asarray(ctrl))
+        traj = engine(qpos, qvel, np.asarray(ctrl)[:, :steps])
         qpos, qvel = np.asarray(traj.qpos), np.asarray(traj.qvel)
         opening = np.asarray(traj.opening)[:, -1]
         control_steps += np.asarray(traj.part_values).shape[1]

@@ -30,6 +30,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from gamma_jax.sim.gripper import GripperConfig, hand_angles
 
@@ -134,17 +135,39 @@ def path_controls(path, rotations, steps: int, *, opening: float, reference_angl
     speed); positions and unwrapped hinge angles are interpolated linearly between them. `reference_angles`
     (the angles the hand holds before the path) keeps the first target within pi of them.
     """
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    return _path_samples(path, rotations, jnp.arange(1, steps + 1) / steps, opening, reference_angles)
+
+
+def segment_times(steps: int, length: int) -> np.ndarray:
+    """(length,) float32 times 1/steps, 2/steps, ... along a path (past 1: its end) for `padded_path_controls`: the
+    times `path_controls(..., steps)` samples."""
+    if not 1 <= steps <= length:
+        raise ValueError(f"segment_times needs 1 <= steps <= length, got steps={steps}, length={length}")
+    return np.arange(1, length + 1, dtype=np.float32) / np.float32(steps)
+
+
+@jax.jit
+def padded_path_controls(path, rotations, times, *, opening: float, reference_angles=None) -> jnp.ndarray:
+    """`path_controls` at given `times` (`segment_times(steps, length)`): (length, 7), whose first `steps` rows are
+    `path_controls(path, rotations, steps, ...)` to float32 rounding (XLA folds that one's times as constants) and
+    the rest repeat its last row. A receding-horizon
+    segment's step count follows its length, and with it static every new count compiled a program (~0.5 s on the
+    2-core CPU); this compiles once a `length` (the caller rounds the count up and keeps the first `steps` rows)."""
+    return _path_samples(path, rotations, times, opening, reference_angles)
+
+
+def _path_samples(path, rotations, times, opening, reference_angles):
+    """(len(times), 7) controls at `times` along the path (0: its start, 1 and beyond: its end); see path_controls."""
     path, rotations = jnp.asarray(path), jnp.asarray(rotations)
     if path.ndim != 2 or path.shape[1] != 3 or rotations.shape != (path.shape[0], 3, 3):
         raise ValueError(f"path must be (L, 3) with rotations (L, 3, 3), got {path.shape} and {rotations.shape}")
-    if steps < 1:
-        raise ValueError(f"steps must be >= 1, got {steps}")
     angles = unwrap_angles(hand_angles(rotations), reference_angles)
     knots = jnp.linspace(0.0, 1.0, path.shape[0])
-    t = jnp.arange(1, steps + 1) / steps
     values = jnp.concatenate([path, angles], axis=1)
-    sampled = jnp.stack([jnp.interp(t, knots, values[:, k]) for k in range(6)], axis=1)
-    return controls(sampled[:, :3], sampled[:, 3:], jnp.full((steps,), opening))
+    sampled = jnp.stack([jnp.interp(times, knots, values[:, k]) for k in range(6)], axis=1)
+    return controls(sampled[:, :3], sampled[:, 3:], jnp.full(times.shape, opening))
 
 
 @functools.partial(jax.jit, static_argnames=("config", "timing"))

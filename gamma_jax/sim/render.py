@@ -90,12 +90,14 @@ class PartTables:
 
 
 def part_tables(scene: Scene) -> PartTables:
+    """The scene's label tables on the device (`jax.device_put`: an eager `jnp.asarray` compiles per new shape)."""
     model = scene.model
     limited = np.asarray(model.jnt_limited[scene.part_joints], dtype=bool)
     part_range = np.where(limited[:, None], model.jnt_range[scene.part_joints], np.nan).reshape(-1, 2)
     return PartTables(
-        object_geom=jnp.asarray(scene.object_geom), geom_part=jnp.asarray(scene.geom_part),
-        part_type=jnp.asarray(scene.part_type), part_range=jnp.asarray(part_range, jnp.float32),
+        object_geom=jax.device_put(np.asarray(scene.object_geom)),
+        geom_part=jax.device_put(np.asarray(scene.geom_part)), part_type=jax.device_put(np.asarray(scene.part_type)),
+        part_range=jnp.asarray(part_range, jnp.float32),
         part_qposadr=jnp.asarray(model.jnt_qposadr[scene.part_joints], jnp.int32),
     )
 
@@ -149,16 +151,25 @@ def make_mjx_renderer(scene: Scene, config: RenderConfig):
     return jax.jit(jax.vmap(one))
 
 
+@functools.partial(jax.jit, static_argnames=("ranges",))
+def _native_camera(key, centre, radius, ranges: cam.CameraRanges):
+    """(pick key, camera) of one native view, the key split as the other renderers split it."""
+    return jax.random.split(key)[1], cam.sample_camera(jax.random.split(key)[0], centre, radius, ranges)
+
+
+_native_world_rays = jax.jit(cam.world_rays)
+_native_finish = jax.jit(finish_cloud, static_argnums=0)
+
+
 def make_native_renderer(scene: Scene, config: RenderConfig):
-    """The same batch renderer on MuJoCo's native ray caster (CPU), one view at a time."""
+    """The same batch renderer on MuJoCo's native ray caster (CPU), one view at a time. Its jitted pieces live at
+    module level with the scene's tables as arguments, so a new scene of seen sizes compiles nothing (closures over
+    each scene's tables recompiled them for every object); host arrays go in as NumPy, never through an eager
+    `jnp.asarray`, which compiles a program for every new shape."""
     camera_rays = cam.pixel_rays(config.intrinsics)
-    centre, radius = jnp.asarray(scene.centre, jnp.float32), jnp.float32(scene.radius)
-    split_and_camera = jax.jit(lambda key: (jax.random.split(key)[1],
-                                            cam.sample_camera(jax.random.split(key)[0], centre, radius,
-                                                              config.ranges)))
+    centre, radius = np.asarray(scene.centre, np.float32), np.float32(scene.radius)
     tables = part_tables(scene)
-    finish = jax.jit(lambda *args: finish_cloud(config, tables, *args))
-    world_rays = jax.jit(cam.world_rays)
+    joints = np.asarray(scene.part_joints)
     data = mujoco.MjData(scene.model)
 
     def render(keys, states):
@@ -166,15 +177,15 @@ def make_native_renderer(scene: Scene, config: RenderConfig):
         for key, qpos in zip(keys, np.asarray(states, dtype=np.float64)):
             data.qpos[:] = qpos
             mujoco.mj_kinematics(scene.model, data)
-            k_pick, camera = split_and_camera(key)
-            directions = world_rays(camera, camera_rays)
+            k_pick, camera = _native_camera(key, centre, radius, config.ranges)
+            directions = _native_world_rays(camera, camera_rays)
             dist, geom = raycast_native(scene.model, data, np.asarray(camera.position), np.asarray(directions),
                                         geomgroup=OBJECT_GROUPS)
-            axis_w, origin_w = _part_frames(scene, jnp.asarray(data.xaxis, jnp.float32),
-                                            jnp.asarray(data.xanchor, jnp.float32))
-            clouds.append(finish(k_pick, camera, directions, jnp.asarray(dist, jnp.float32),
-                                 jnp.asarray(geom), jnp.asarray(qpos, jnp.float32), axis_w, origin_w))
-        return jax.tree.map(lambda *xs: jnp.stack(xs), *clouds)
+            clouds.append(_native_finish(config, tables, k_pick, camera, directions, np.asarray(dist, np.float32),
+                                         np.asarray(geom, np.int32), qpos.astype(np.float32),
+                                         data.xaxis[joints].astype(np.float32),
+                                         data.xanchor[joints].astype(np.float32)))
+        return jax.tree.map(lambda *xs: jax.device_put(np.stack([np.asarray(x) for x in xs])), *clouds)
 
     return render
 

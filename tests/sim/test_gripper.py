@@ -149,3 +149,23 @@ def test_path_angles_stay_continuous_through_a_half_turn():
     ctrl = np.asarray(primitives.path_controls(np.zeros((40, 3)), rotations, 80, opening=0.0))
     assert np.abs(np.diff(ctrl[:, 3:6], axis=0)).max() < 0.2
     np.testing.assert_allclose(np.asarray(hand_rotation(ctrl[-1, 3:6])), rotations[-1], atol=1e-5)
+
+
+def test_padded_path_controls_are_the_exact_ones_then_hold_and_compile_once_a_length():
+    """The receding-horizon segments' controls: the first `steps` rows equal path_controls' to float32 rounding (its
+    times are constants XLA folds), the rest repeat its last row, and counts of one length share one program."""
+    turns = Rotation.from_euler("z", np.linspace(0, np.radians(40), 6)[:, None]).as_matrix() @ np.eye(3)[:, [1, 2, 0]]
+    path = np.stack([np.linspace(0.0, 0.1, 6), np.zeros(6), np.full(6, 0.3)], axis=1)
+    reference = np.array([0.1, -0.2, 0.3])
+    primitives.padded_path_controls.clear_cache()
+    for steps in (1, 7, 23, 32):
+        exact = np.asarray(primitives.path_controls(path, turns, steps, opening=-0.01, reference_angles=reference))
+        padded = np.asarray(primitives.padded_path_controls(path, turns, primitives.segment_times(steps, 32),
+                                                            opening=-0.01, reference_angles=reference))
+        assert padded.shape == (32, NU)
+        np.testing.assert_allclose(padded[:steps], exact, rtol=3e-7, atol=1e-7)
+        np.testing.assert_array_equal(padded[steps:], np.broadcast_to(padded[steps - 1], (32 - steps, NU)))
+        np.testing.assert_allclose(padded[steps - 1, :3], path[-1], atol=1e-7)  # the last step reaches the end
+    assert primitives.padded_path_controls._cache_size() == 1
+    with pytest.raises(ValueError, match="steps"):
+        primitives.segment_times(33, 32)
