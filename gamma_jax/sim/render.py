@@ -29,10 +29,13 @@ from gamma_jax.sim.scene import OBJECT_GROUPS, Scene
 Backend = Literal["mjx", "native", "polytope"]
 
 
+NATIVE_GEOM_STEP = 64  # the native renderer's per-geom label tables round up to this many rows
+
+
 @dataclasses.dataclass(frozen=True)
 class Padding:
-    """Granularity the polytope renderer pads scenes to, so objects of similar size share one compiled program.
-    Coarser steps mean fewer distinct programs (each compile costs seconds) and more padded rows per ray (the cast
+    """Granularity the polytope renderer (and the native renderer's qpos) pads scenes to, so objects of similar size
+    share one compiled program. Coarser steps mean fewer distinct programs (each compile costs seconds) and more padded rows per ray (the cast
     costs milliseconds a batch): rendering many objects a few views each wants coarse steps."""
 
     boxes: int = 16
@@ -161,14 +164,27 @@ _native_world_rays = jax.jit(cam.world_rays)
 _native_finish = jax.jit(finish_cloud, static_argnums=0)
 
 
+def _padded_part_tables(scene: Scene, padding: Padding) -> tuple[PartTables, int]:
+    """`part_tables` with the per-geom rows padded to NATIVE_GEOM_STEP (no object geom, no part), so scenes of similar
+    size share the native renderer's compiled programs; and qpos padded to `padding.qpos`. The part count stays
+    exact: padding it too changed the camera-frame part origins by an ulp (another matmul shape)."""
+    base = part_tables(scene)
+    g_pad = _round_up(len(scene.object_geom), NATIVE_GEOM_STEP)
+    pad = lambda a, value: np.concatenate([np.asarray(a), np.full(g_pad - len(a), value, np.asarray(a).dtype)])
+    tables = base.replace(object_geom=jax.device_put(pad(base.object_geom, False)),
+                          geom_part=jax.device_put(pad(base.geom_part, 0)))
+    return tables, _round_up(scene.model.nq, padding.qpos)
+
+
 def make_native_renderer(scene: Scene, config: RenderConfig):
     """The same batch renderer on MuJoCo's native ray caster (CPU), one view at a time. Its jitted pieces live at
-    module level with the scene's tables as arguments, so a new scene of seen sizes compiles nothing (closures over
-    each scene's tables recompiled them for every object); host arrays go in as NumPy, never through an eager
-    `jnp.asarray`, which compiles a program for every new shape."""
+    module level and take the scene's label tables, padded, as arguments, so a new scene of seen sizes compiles
+    nothing (closures over each scene's tables recompiled them for every object); host arrays go in as
+    NumPy, never through an eager `jnp.asarray`, which compiles a program for every new shape."""
     camera_rays = cam.pixel_rays(config.intrinsics)
     centre, radius = np.asarray(scene.centre, np.float32), np.float32(scene.radius)
-    tables = part_tables(scene)
+    tables, q_pad = _padded_part_tables(scene, config.padding)
+    nq = scene.model.nq
     joints = np.asarray(scene.part_joints)
     data = mujoco.MjData(scene.model)
 
@@ -181,11 +197,15 @@ def make_native_renderer(scene: Scene, config: RenderConfig):
             directions = _native_world_rays(camera, camera_rays)
             dist, geom = raycast_native(scene.model, data, np.asarray(camera.position), np.asarray(directions),
                                         geomgroup=OBJECT_GROUPS)
+            # fresh arrays each view: a jitted call may still read its inputs (zero-copy on the CPU) after it returns
+            qpos_padded = np.zeros(q_pad, np.float32)
+            qpos_padded[:nq] = qpos
             clouds.append(_native_finish(config, tables, k_pick, camera, directions, np.asarray(dist, np.float32),
-                                         np.asarray(geom, np.int32), qpos.astype(np.float32),
+                                         np.asarray(geom, np.int32), qpos_padded,
                                          data.xaxis[joints].astype(np.float32),
                                          data.xanchor[joints].astype(np.float32)))
-        return jax.tree.map(lambda *xs: jax.device_put(np.stack([np.asarray(x) for x in xs])), *clouds)
+        stacked = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *clouds)
+        return jax.device_put(stacked.replace(qpos=stacked.qpos[:, :nq]))
 
     return render
 
