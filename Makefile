@@ -45,6 +45,7 @@ eval-manipulation: $(STAMP)
 # fixtures (compiled refits, the tiny network, the tiny training data) are built once, not once per worker: 686 s
 # against 792 s with the default per-test distribution (fresh clones, cold cache, 2-core CPU, 2026-12-17).
 # At f0251e6 (2026-12-24, nothing else running): 635 tests in 445-478 s (two runs), fresh clones, cold cache.
+# At 6000317 (fewer recompiles, experiments/results/recompiles_cpu/): 636 tests in 339 s, the same way (.ci/run).
 TEST_WORKERS ?= 2
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile

@@ -35,8 +35,9 @@ NATIVE_GEOM_STEP = 64  # the native renderer's per-geom label tables round up to
 @dataclasses.dataclass(frozen=True)
 class Padding:
     """Granularity the polytope renderer (and the native renderer's qpos) pads scenes to, so objects of similar size
-    share one compiled program. Coarser steps mean fewer distinct programs (each compile costs seconds) and more padded rows per ray (the cast
-    costs milliseconds a batch): rendering many objects a few views each wants coarse steps."""
+    share one compiled program. Coarser steps mean fewer distinct programs (each compile costs seconds) and more
+    padded rows per ray (the cast costs milliseconds a batch): rendering many objects a few views each wants coarse
+    steps."""
 
     boxes: int = 16
     hulls: int = 8
