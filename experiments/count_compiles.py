@@ -1,7 +1,8 @@
 """Count the XLA compiles of one `gamma-jax` command: how many programs, of which jitted function, at what cost.
 
-    GAMMA_JAX_COMPILE_CACHE=0 JAX_PLATFORMS=cpu python experiments/count_compiles.py \
-        eval manipulation --split unseen-instances --limit 4 --trials 2 --variant full --out /tmp/manip.json
+    GAMMA_JAX_COMPILE_CACHE=0 JAX_PLATFORMS=cpu python experiments/count_compiles.py [--eager-below 0.1] \
+        eval manipulation --split unseen-instances --limit 4 --trials 2 --variant full \
+        --out out/count_compiles/manip.json
 
 Wraps `jax._src.compiler.backend_compile_and_load` (private: it is where every compile of jax 0.7-0.10 passes), runs
 the command line given after the script's name, then prints the compiles by program name with their seconds, and
@@ -12,6 +13,7 @@ compile, not only the ones it misses. Prints only: nothing is written besides wh
 
 from __future__ import annotations
 
+import argparse
 import collections
 import sys
 import time
@@ -19,9 +21,17 @@ import traceback
 
 
 def main(argv: list[str]) -> None:
-    eager_below = 0.1
-    if argv[:1] == ["--eager-below"]:
-        eager_below, argv = float(argv[1]), argv[2:]
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--eager-below", type=float, default=0.1,
+                        help="seconds: compiles shorter than this are listed by call site")
+    parser.add_argument("command", nargs=argparse.REMAINDER,
+                        help="the gamma-jax command line, e.g. eval manipulation ...")
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.error("give the gamma-jax command to count, e.g. `eval manipulation --split unseen-instances ...`")
+    if not args.eager_below > 0:
+        parser.error(f"--eager-below must be a positive number of seconds, got {args.eager_below}")
+    eager_below, argv = args.eager_below, args.command
     import jax._src.compiler as compiler
 
     counts, seconds, sites = collections.Counter(), collections.Counter(), collections.Counter()

@@ -152,9 +152,9 @@ def segment_times(steps: int, length: int) -> np.ndarray:
 def padded_path_controls(path, rotations, times, *, opening: float, reference_angles=None) -> jnp.ndarray:
     """`path_controls` at given `times` (`segment_times(steps, length)`): (length, 7), whose first `steps` rows are
     `path_controls(path, rotations, steps, ...)` to float32 rounding (XLA folds that one's times as constants) and
-    the rest repeat its last row. A receding-horizon
-    segment's step count follows its length, and with it static every new count compiled a program (~0.5 s on the
-    2-core CPU); this compiles once a `length` (the caller rounds the count up and keeps the first `steps` rows)."""
+    the rest repeat its last row. A receding-horizon segment's step count follows its length, and with it static
+    every new count compiled a program (~0.5 s on the 2-core CPU); this compiles once a `length` (the caller rounds
+    the count up and keeps the first `steps` rows)."""
     return _path_samples(path, rotations, times, opening, reference_angles)
 
 

@@ -284,3 +284,23 @@ def test_coarser_padding_changes_nothing(scene):
     coarse = make_renderer(scene, dataclasses.replace(config, padding=SPLIT_PADDING))(keys, states)
     for name, a, b in zip(*zip(*jax.tree_util.tree_leaves_with_path(default)), jax.tree.leaves(coarse)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=jax.tree_util.keystr(name))
+
+
+def test_native_renderer_reuses_its_programs_for_a_scene_of_seen_sizes(scene, tmp_path):
+    """Another object with a different geom count (same padded size, same parts) compiles no new label program,
+    and its clouds come back at its own sizes, labelled by its own parts."""
+    from gamma_jax.sim import render
+
+    keys, states = jax.random.split(jax.random.key(4), 2), sample_states(jax.random.key(5), scene, 2)
+    make_native_renderer(scene, CONFIG)(keys, states)
+    programs = render._native_finish._cache_size()
+    base = box_cabinet()
+    shelf = _box((0.0, 0.0, 0.6), (0.38, 0.56, 0.02), name="shelf")
+    body = dataclasses.replace(base.links[0], pieces=base.links[0].pieces + (shelf,))
+    other = build_scene(convert(dataclasses.replace(base, links=(body,) + base.links[1:]), tmp_path).xml_path)
+    assert other.model.ngeom != scene.model.ngeom
+    cloud = make_native_renderer(other, CONFIG)(keys, sample_states(jax.random.key(5), other, 2))
+    assert render._native_finish._cache_size() == programs
+    assert cloud.qpos.shape == (2, other.model.nq) and cloud.part_type.shape == (2, other.num_parts)
+    instance = np.asarray(cloud.labels.instance)
+    assert set(np.unique(instance)) <= set(range(other.num_parts + 1)) and (instance > 0).any()
